@@ -1,0 +1,140 @@
+"""Strict TOML → frozen-dataclass loader.
+
+Every key is checked: unknown keys, wrong types, values outside the allowed set or range each
+raise one :class:`~twin.errors.ConfigError` that names the dotted key and what is allowed.
+Field constraints come from ``dataclasses.field(metadata=...)`` with the keys
+
+* ``min`` / ``max``: inclusive bounds for numbers (and for every element of a numeric tuple),
+* ``gt``: exclusive lower bound,
+* ``length``: the exact length of a tuple,
+* ``doc``: a one-line description with units, shown in error messages.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import types
+import typing
+from pathlib import Path
+from typing import Any, Literal, TypeVar, get_args, get_origin
+
+from twin.errors import ConfigError
+
+T = TypeVar("T")
+
+
+def _describe(tp: Any) -> str:
+    origin = get_origin(tp)
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in get_args(tp))
+    if origin in (types.UnionType, typing.Union):
+        return " or ".join(_describe(a) for a in get_args(tp) if a is not type(None))
+    if origin is tuple:
+        args = get_args(tp)
+        return f"an array of {_describe(args[0])}"
+    if dataclasses.is_dataclass(tp):
+        return f"a table [{tp.__name__}]"
+    return {int: "an integer", float: "a number", bool: "true or false", str: "a string"}.get(
+        tp, str(tp))
+
+
+def _check_bounds(key: str, value: float, meta: typing.Mapping[str, Any]) -> None:
+    lo, hi, gt = meta.get("min"), meta.get("max"), meta.get("gt")
+    if lo is not None and value < lo:
+        raise ConfigError(f"{key} = {value!r} is below the allowed minimum {lo}")
+    if hi is not None and value > hi:
+        raise ConfigError(f"{key} = {value!r} is above the allowed maximum {hi}")
+    if gt is not None and value <= gt:
+        raise ConfigError(f"{key} = {value!r} must be greater than {gt}")
+
+
+def _convert(key: str, tp: Any, value: Any, meta: typing.Mapping[str, Any]) -> Any:
+    origin = get_origin(tp)
+    if origin in (types.UnionType, typing.Union):
+        options = [a for a in get_args(tp) if a is not type(None)]
+        errors = []
+        for opt in options:
+            try:
+                return _convert(key, opt, value, meta)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(f"{key} = {value!r} is not {_describe(tp)}")
+    if origin is Literal:
+        allowed = get_args(tp)
+        if value not in allowed:
+            raise ConfigError(f"{key} = {value!r} is not allowed; allowed values: "
+                              + ", ".join(repr(a) for a in allowed))
+        return value
+    if origin is tuple:
+        if not isinstance(value, list):
+            raise ConfigError(f"{key} must be {_describe(tp)}, got {type(value).__name__}")
+        elem_tp = get_args(tp)[0]
+        length = meta.get("length")
+        if length is not None and len(value) != length:
+            raise ConfigError(f"{key} must have exactly {length} elements, got {len(value)}")
+        return tuple(_convert(f"{key}[{i}]", elem_tp, v, meta) for i, v in enumerate(value))
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{key} must be a table, got {type(value).__name__}")
+        return from_dict(tp, value, prefix=key)  # type: ignore[arg-type]
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key} must be true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key} must be an integer, got {value!r}")
+        _check_bounds(key, value, meta)
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{key} must be a number, got {value!r}")
+        _check_bounds(key, float(value), meta)
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{key} must be a string, got {value!r}")
+        return value
+    raise TypeError(f"unsupported config type {tp!r} for {key}")  # a schema bug, not user input
+
+
+def from_dict(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
+    """Build dataclass ``cls`` from a parsed TOML table, strictly."""
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - set(fields))
+    where = f"[{prefix}]" if prefix else "the top level"
+    if unknown:
+        raise ConfigError(f"unknown key {(prefix + '.' if prefix else '') + unknown[0]!r} in "
+                          f"{where}; allowed keys: {', '.join(sorted(fields))}")
+    kwargs: dict[str, Any] = {}
+    for name, f in fields.items():
+        key = f"{prefix}.{name}" if prefix else name
+        if name in data:
+            kwargs[name] = _convert(key, hints[name], data[name], f.metadata)
+        elif (f.default is dataclasses.MISSING
+              and f.default_factory is dataclasses.MISSING):
+            raise ConfigError(f"missing required key {key!r} ({_describe(hints[name])})")
+    try:
+        return cls(**kwargs)
+    except ConfigError:
+        raise
+    except ValueError as exc:  # cross-field checks in __post_init__
+        raise ConfigError(f"{where}: {exc}") from exc
+
+
+def load_toml(cls: type[T], path: str | Path) -> T:
+    """Read a TOML file into ``cls``; errors name the file and the key."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"scenario file not found: {p}")
+    try:
+        with p.open("rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
+    try:
+        return from_dict(cls, data)
+    except ConfigError as exc:
+        raise ConfigError(f"{p}: {exc}") from None

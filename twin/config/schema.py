@@ -1,0 +1,208 @@
+"""The scenario schema: frozen dataclasses, one per TOML table.
+
+Frames: the *world* frame has z up with its origin on the ground; the UGV stands at
+``(ugv.x_m, ugv.y_m)`` with heading ``ugv.yaw_deg`` (world +x is yaw 0); the arm's *base* frame
+sits on the UGV deck at ``ugv.arm_mount_m`` (UGV frame). Camera poses are reported as
+``base_T_cam``. Plant, pot, reference and panel positions are world coordinates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal, TypeVar, cast
+
+Species = Literal["perilla", "tomato", "rapeseed"]
+SkyModel = Literal["isotropic", "brightening"]
+Planner = Literal["rrtconnect", "rrt"]
+
+SCHEMA_VERSION = 1
+_T = TypeVar("_T")
+
+
+def _f(default: _T, doc: str, **bounds: float) -> _T:
+    """A dataclass field with a default, a one-line ``doc`` (units) and loader bounds."""
+    return cast(_T, field(default=default, metadata={"doc": doc, **bounds}))
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Which plant to grow; ``None`` fields take the species preset (``twin.plants.presets``)."""
+
+    species: Species = _f("tomato", "plant species")
+    position_m: tuple[float, ...] = _f((0.72, 0.0), "pot centre on the ground (x, y) [m], world",
+                                       length=2)
+    yaw_deg: float = _f(0.0, "rotation of the plant about its stem [deg]")
+    leaf_count: int | None = _f(None, "number of leaves (compound leaves for tomato)",
+                                min=1, max=40)
+    leaf_length_m: float | None = _f(None, "typical lamina length [m]", gt=0.0,
+                                     max=0.5)
+    height_m: float | None = _f(None, "stem height above the soil [m]", gt=0.0,
+                                max=1.0)
+    curl: float | None = _f(None, "leaf curl/midrib fold strength, 0 flat .. 1 strong",
+                            min=0.0, max=1.0)
+    leaf_angle_deg: float | None = _f(None, "petiole/leaf insertion angle from vertical [deg]",
+                                      min=0.0, max=120.0)
+    cab_young_ug_cm2: float | None = _f(None, "chlorophyll a+b of the youngest leaf [µg/cm²]",
+                                        min=1.0, max=120.0)
+    cab_old_ug_cm2: float | None = _f(None, "chlorophyll a+b of the oldest leaf [µg/cm²]",
+                                      min=1.0, max=120.0)
+    mesh_resolution: int = _f(12, "lamina grid cells along the leaf length", min=4,
+                              max=64)
+
+
+@dataclass(frozen=True)
+class UGVConfig:
+    """The vehicle's planar pose and the arm's mount on its deck."""
+
+    x_m: float = _f(0.0, "UGV centre x [m], world")
+    y_m: float = _f(0.0, "UGV centre y [m], world")
+    yaw_deg: float = _f(0.0, "UGV heading [deg], 0 = world +x")
+    size_m: tuple[float, ...] = _f((0.80, 0.60, 0.40), "chassis box length, width, height [m]",
+                                   length=3, gt=0.0)
+    arm_mount_m: tuple[float, ...] = _f((0.25, 0.0, 0.40),
+                                        "arm base position in the UGV frame [m]",
+                                        length=3)
+
+
+@dataclass(frozen=True)
+class ArmConfig:
+    """UR5 settings."""
+
+    max_joint_speed_rad_s: float = _f(1.55, "joint-speed limit of every move [rad/s] (seed)",
+                                      gt=0.0, max=3.15)
+    home_rad: tuple[float, ...] = _f((0.0, -1.9, 1.9, -1.57, -1.57, 0.0),
+                                     "the 'home' keyframe [rad]",
+                                     length=6)
+    collision_margin_m: float = _f(0.005, "extra clearance added to collision capsules [m]",
+                                   min=0.0, max=0.05)
+
+
+@dataclass(frozen=True)
+class LayoutConfig:
+    """Pot, reference hemisphere and flat panel (world frame)."""
+
+    pot_radius_m: float = _f(0.07, "pot top radius [m]", gt=0.0)
+    pot_height_m: float = _f(0.12, "pot height; the soil surface is at its rim [m]",
+                             gt=0.0)
+    hemisphere_position_m: tuple[float, ...] = _f((0.62, -0.30, 0.25),
+                                                  "centre of the hemisphere's flat base [m]",
+                                                  length=3)
+    hemisphere_diameter_m: float = _f(0.10, "Teflon hemisphere diameter [m] (seed: 100 mm)",
+                                      gt=0.0)
+    panel_position_m: tuple[float, ...] = _f((0.62, 0.30, 0.25),
+                                             "centre of the flat reference panel's top [m]",
+                                             length=3)
+    panel_size_m: float = _f(0.10, "flat reference panel edge [m]", gt=0.0)
+
+
+@dataclass(frozen=True)
+class LightConfig:
+    """Sun, sky and ground (``twin.light``)."""
+
+    latitude_deg: float = _f(30.27, "site latitude [deg] (Hangzhou)", min=-90.0,
+                             max=90.0)
+    longitude_deg: float = _f(120.12, "site longitude [deg]", min=-180.0,
+                              max=180.0)
+    altitude_m: float = _f(10.0, "site altitude [m]")
+    time: str = _f("2023-05-25T11:00:00+08:00",
+                   "ISO-8601 time with UTC offset")
+    world_x_azimuth_deg: float = _f(180.0,
+                                    "compass azimuth of world +x [deg] (0 north, 90 east)"
+                                    )
+    sky: SkyModel = _f("isotropic", "sky radiance distribution")
+    ground_albedo: float = _f(0.2, "broadband ground albedo used by spectrl2 and the "
+                              "ground-reflected term", min=0.0, max=1.0)
+    aerosol_turbidity_500nm: float = _f(0.1, "aerosol optical depth at 500 nm", min=0.0,
+                                        max=2.0)
+    precipitable_water_cm: float = _f(1.42, "precipitable water [cm]", min=0.0,
+                                      max=10.0)
+    ozone_cm: float = _f(0.31, "ozone column [atm-cm]", min=0.0,
+                         max=1.0)
+    drift_amplitude: float = _f(0.0, "relative irradiance drift amplitude (passing clouds)",
+                                min=0.0, max=0.9)
+    drift_period_s: float = _f(120.0, "period of the irradiance drift [s]",
+                               gt=0.0)
+
+
+@dataclass(frozen=True)
+class RGBDConfig:
+    """Azure Kinect model (colour 1280×720 + NFOV unbinned depth)."""
+
+    depth_min_m: float = _f(0.50, "depth working range start [m] (seed)", gt=0.0)
+    depth_max_m: float = _f(3.86, "depth working range end [m] (seed)", gt=0.0)
+    depth_noise_mm_at_1m: float = _f(1.5, "depth noise σ at 1 m [mm], grows with distance²",
+                                     min=0.0)
+    grazing_limit_deg: float = _f(80.0, "depth is invalid beyond this incidence angle [deg]",
+                                  gt=0.0, max=90.0)
+
+
+@dataclass(frozen=True)
+class MSConfig:
+    """XIMEA MQ022MG-CM 25-band snapshot camera model."""
+
+    hfov_deg: float = _f(16.0, "horizontal field of view [deg] (seed)", gt=0.0,
+                         max=90.0)
+    width: int = _f(409, "image width [px] (seed)", min=8)
+    height: int = _f(216, "image height [px] (seed)", min=8)
+    bit_depth: int = _f(10, "ADC bit depth (the real rig saved 8-bit)", min=8,
+                        max=16)
+    exposure_ms: float = _f(0.0, "exposure [ms]; 0 chooses it automatically", min=0.0,
+                            max=1000.0)
+    read_noise_e: float = _f(12.0, "read noise σ [e-]", min=0.0)
+    dark_current_e_s: float = _f(40.0, "dark current [e-/s]", min=0.0)
+    full_well_e: float = _f(10000.0, "full-well capacity [e-]", gt=0.0)
+    cam_T_ms_translation_m: tuple[float, ...] = _f((0.06, 0.0, 0.0),
+                                                   "MS camera origin in the RGB camera frame [m]",
+                                                   length=3)
+
+
+@dataclass(frozen=True)
+class SensorsConfig:
+    rgbd: RGBDConfig = field(default_factory=RGBDConfig)
+    ms: MSConfig = field(default_factory=MSConfig)
+    noise: bool = _f(True, "add sensor noise (false: noiseless expected values)")
+
+
+@dataclass(frozen=True)
+class AcquisitionConfig:
+    """The seed's adaptive acquisition (``twin acquire``)."""
+
+    views: tuple[str, ...] = _f(("fvp", "vvp", "avp"),
+                                "viewpoint kinds to run, in order: fvp, vvp, avp"
+                                )
+    sight_distance_m: float = _f(0.5, "camera-to-target distance [m] (seed)",
+                                 gt=0.0)
+    start_distance_m: float = _f(0.9, "distance of the long-distance starting view [m]",
+                                 gt=0.0)
+    coverage_voxel_m: float = _f(0.005, "voxel edge for coverage eq. (5) [m]",
+                                 gt=0.0)
+    planner: Planner = _f("rrtconnect", "OMPL planner")
+    planner_time_s: float = _f(1.0, "planning time limit per path [s]",
+                               gt=0.0)
+    hpso_iterations: int = _f(300, "HPSO iterations", min=1)
+    occupancy_voxel_m: float = _f(0.02, "occupancy-map voxel edge [m]",
+                                  gt=0.0)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole scenario file."""
+
+    schema_version: int = _f(SCHEMA_VERSION, "scenario schema version")
+    name: str = _f("unnamed", "scenario name")
+    seed: int = _f(0, "master random seed", min=0)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    ugv: UGVConfig = field(default_factory=UGVConfig)
+    arm: ArmConfig = field(default_factory=ArmConfig)
+    layout: LayoutConfig = field(default_factory=LayoutConfig)
+    light: LightConfig = field(default_factory=LightConfig)
+    sensors: SensorsConfig = field(default_factory=SensorsConfig)
+    acquisition: AcquisitionConfig = field(default_factory=AcquisitionConfig)
+
+    def __post_init__(self) -> None:
+        if self.schema_version != SCHEMA_VERSION:
+            raise ValueError(f"schema_version = {self.schema_version} is not supported; "
+                             f"allowed: {SCHEMA_VERSION}")
+        bad = [v for v in self.acquisition.views if v not in ("fvp", "vvp", "avp")]
+        if bad:
+            raise ValueError(f"acquisition.views has {bad[0]!r}; allowed: 'fvp', 'vvp', 'avp'")
