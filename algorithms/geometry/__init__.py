@@ -1,0 +1,1 @@
+"""Geometric helpers: transforms, oriented boxes, hulls, direction hemispheres."""
