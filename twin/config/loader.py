@@ -53,12 +53,13 @@ def _convert(key: str, tp: Any, value: Any, meta: typing.Mapping[str, Any]) -> A
     origin = get_origin(tp)
     if origin in (types.UnionType, typing.Union):
         options = [a for a in get_args(tp) if a is not type(None)]
-        errors = []
+        if len(options) == 1:  # Optional[X]: absent means None, a given value must be an X
+            return _convert(key, options[0], value, meta)
         for opt in options:
             try:
                 return _convert(key, opt, value, meta)
-            except ConfigError as exc:
-                errors.append(str(exc))
+            except ConfigError:
+                continue
         raise ConfigError(f"{key} = {value!r} is not {_describe(tp)}")
     if origin is Literal:
         allowed = get_args(tp)

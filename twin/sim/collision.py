@@ -1,0 +1,85 @@
+"""Collision queries of arm configurations against the compiled scene (MuJoCo narrow phase)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from twin.errors import KinematicsError
+
+if TYPE_CHECKING:
+    from twin.scene import Scene
+
+
+class CollisionQuery:
+    """Answers "does configuration q collide?" on a private ``MjData``.
+
+    Two views of the world: ``include_plant=False`` is what a planner may know (self-collision
+    and the static geometry: UGV, ground, pot, stands, references); ``include_plant=True`` adds
+    the plant's ground-truth hulls, which only the twin's referee may use.
+    """
+
+    def __init__(self, scene: Scene) -> None:
+        import mujoco
+
+        self._mj = mujoco
+        self.scene = scene
+        self._data = mujoco.MjData(scene.model)
+        self._plant = np.zeros(scene.model.ngeom, dtype=bool)
+        self._plant[scene.plant_collision_geoms] = True
+        self.limits = scene.joint_limits_rad
+
+    def _set(self, q: NDArray) -> None:
+        q = np.asarray(q, dtype=np.float64)
+        if q.shape != (6,):
+            raise KinematicsError(f"a configuration has 6 joint angles, got shape {q.shape}")
+        self._data.qpos[self.scene.arm_qpos_adr] = q
+        self._mj.mj_kinematics(self.scene.model, self._data)
+        self._mj.mj_collision(self.scene.model, self._data)
+
+    def contacts(self, q: NDArray, include_plant: bool = False) -> list[tuple[str, str, float]]:
+        """Penetrating contacts at ``q`` as (geom name, geom name, distance [m])."""
+        self._set(q)
+        out = []
+        for c in self._data.contact[: self._data.ncon]:
+            if c.dist > 0:
+                continue
+            if not include_plant and (self._plant[c.geom1] or self._plant[c.geom2]):
+                continue
+            out.append((self.scene.geom_name(int(c.geom1)), self.scene.geom_name(int(c.geom2)),
+                        float(c.dist)))
+        return out
+
+    def in_collision(self, q: NDArray, include_plant: bool = False) -> bool:
+        """True if ``q`` is outside the joint limits or any penetrating contact exists."""
+        qa = np.asarray(q, dtype=np.float64)
+        if np.any(qa < self.limits[:, 0]) or np.any(qa > self.limits[:, 1]):
+            return True
+        self._set(qa)
+        d = self._data
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if c.dist > 0:
+                continue
+            if include_plant or not (self._plant[c.geom1] or self._plant[c.geom2]):
+                return True
+        return False
+
+    def path_collisions(self, waypoints: NDArray, resolution_rad: float = 0.001,
+                        include_plant: bool = True) -> int:
+        """Number of colliding samples along a piecewise-linear joint path.
+
+        Segments are sampled so consecutive samples differ by at most ``resolution_rad`` in
+        every joint (the architecture notes: 0.002 rad let brief collisions through).
+        """
+        w = np.asarray(waypoints, dtype=np.float64)
+        hits = 0
+        for a, b in zip(w[:-1], w[1:], strict=True):
+            n = max(1, int(np.ceil(np.max(np.abs(b - a)) / resolution_rad)))
+            for s in np.linspace(0.0, 1.0, n + 1)[1:]:
+                hits += self.in_collision(a + s * (b - a), include_plant=include_plant)
+        if len(w) == 1:
+            hits += self.in_collision(w[0], include_plant=include_plant)
+        return hits
