@@ -22,10 +22,9 @@ FloatArray = NDArray[np.float64]
 def _frozen_array(a: object, dtype: type | np.dtype, shape: tuple[int | None, ...] | None = None,
                   name: str = "array") -> NDArray:
     arr = np.array(a, dtype=dtype, copy=True)
-    if shape is not None:
-        if arr.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, arr.shape,
-                                                                                 strict=True)):
-            raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+    if shape is not None and (arr.ndim != len(shape) or any(
+            s is not None and s != d for s, d in zip(shape, arr.shape, strict=True))):
+        raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
     arr.setflags(write=False)
     return arr
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -76,7 +77,7 @@ class CollisionQuery:
         """
         w = np.asarray(waypoints, dtype=np.float64)
         hits = 0
-        for a, b in zip(w[:-1], w[1:], strict=True):
+        for a, b in itertools.pairwise(w):
             n = max(1, int(np.ceil(np.max(np.abs(b - a)) / resolution_rad)))
             for s in np.linspace(0.0, 1.0, n + 1)[1:]:
                 hits += self.in_collision(a + s * (b - a), include_plant=include_plant)

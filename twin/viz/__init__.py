@@ -1,0 +1,1 @@
+"""Visualisation: rerun recordings and matplotlib figures of what the twin makes."""
