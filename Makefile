@@ -1,0 +1,35 @@
+# Two commands do all the set-up on a fresh Debian machine with Python 3.11 (as root):
+#   make run    builds the environment if needed, then runs the main job on the default scenario
+#   make test   builds the environment if needed, then runs the default test suite
+VENV ?= .venv
+PY ?= python3
+SCENARIO ?= scenarios/tomato.toml
+OUT ?= runs/tomato
+export MUJOCO_GL ?= egl
+export RERUN_ANALYTICS ?= 0
+
+$(VENV)/.installed: pyproject.toml
+	@dpkg -s libusb-1.0-0 >/dev/null 2>&1 || apt-get install -y -q libusb-1.0-0 \
+		|| (apt-get update -q && apt-get install -y -q libusb-1.0-0)
+	$(PY) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install -q --upgrade pip
+	$(VENV)/bin/python -m pip install -q -e '.[dev]'
+	touch $@
+
+.PHONY: setup run test test-all lint bench
+setup: $(VENV)/.installed
+
+run: $(VENV)/.installed
+	$(VENV)/bin/twin scene $(SCENARIO) --out $(OUT)
+
+test: $(VENV)/.installed
+	$(VENV)/bin/python -m pytest
+
+test-all: $(VENV)/.installed
+	$(VENV)/bin/python -m pytest -m ""
+
+lint: $(VENV)/.installed
+	$(VENV)/bin/ruff check .
+
+bench: $(VENV)/.installed
+	$(VENV)/bin/twin bench render $(SCENARIO) --out runs/bench_render

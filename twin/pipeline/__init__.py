@@ -1,0 +1,1 @@
+"""Orchestration: the jobs behind the CLI (scene, render, acquire, bench)."""
