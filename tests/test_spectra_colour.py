@@ -42,6 +42,15 @@ def test_cmf_fit_shape() -> None:
     assert xyz[1] == pytest.approx(106.86, rel=0.01)
 
 
+def test_cmf_fit_matches_cie_1931_table_values() -> None:
+    # CIE 1931 2° observer, tabulated at 450, 500, 555, 600, 650 nm (CIE 15:2004).
+    table = np.array([[0.3362, 0.0049, 0.5121, 1.0622, 0.2835],
+                      [0.0380, 0.3230, 1.0000, 0.6310, 0.1070],
+                      [1.7721, 0.2720, 0.0057, 0.0008, 0.0000]])
+    fit = cie1931_cmf(np.array([450.0, 500.0, 555.0, 600.0, 650.0]))
+    np.testing.assert_allclose(fit, table, atol=0.015)
+
+
 def test_srgb_matrix_maps_d65_white_to_equal_rgb() -> None:
     d65_xyz = np.array([0.95047, 1.0, 1.08883])
     np.testing.assert_allclose(XYZ_TO_LINEAR_SRGB @ d65_xyz, 1.0, atol=1e-4)

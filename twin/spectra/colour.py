@@ -6,7 +6,7 @@ primaries) → a von Kries white balance (diagonal gains in linear sRGB) → sRG
 
 * Colour matching functions: the analytic multi-lobe piecewise-Gaussian fit of Wyman, Sloan
   & Shirley (2013), "Simple analytic approximations to the CIE XYZ color matching functions",
-  JCGT 2(2), eqs. (2)-(4) (their 1931 multi-lobe fit). No data file.
+  JCGT 2(2) (their multi-lobe fit of the 1931 2° observer). No data file.
 * XYZ → linear sRGB: IEC 61966-2-1 matrix (D65 white).
 * White balance: gains chosen so that a perfect white Lambertian reflector under the given
   illuminant (irradiance E(λ) [W m-2 nm-1] on a white surface; the sun + sky on a horizontal
