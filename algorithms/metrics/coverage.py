@@ -1,0 +1,154 @@
+"""Point-cloud completeness, the seed's eq. (5): ``Coverage = V_fusion / V_gt``.
+
+Both clouds are voxel-grid filtered at the same voxel edge (seed: "to ensure the same spatial
+occupancy of a single point"; 5 mm by default, 2 mm also used) *on one common grid* (same
+``origin_m``, default the frame origin, never a cloud's own bounding-box corner, which would
+shift with outliers). ``V_gt`` counts the ground truth's occupied voxels.
+
+``V_fusion`` is read here as the number of occupied voxels of the fused cloud that are *also*
+occupied in the ground truth. Counting every fused voxel (the literal "number of voxels of the
+fused point cloud") would let noise, flying pixels, the pot or the soil raise coverage — even
+above 1 — without a single extra leaf voxel being seen; that plain ratio is still reported as
+``plain_ratio`` for comparison with numbers computed that way.
+
+``tolerance_voxels = r > 0`` counts a ground-truth voxel as covered when a fused voxel lies
+within ``r`` voxels of it (Chebyshev distance), absorbing sensor noise of up to ~r voxels;
+``r = 0`` is eq. (5) exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from algorithms.fusion._arrays import as_points, positive
+from algorithms.fusion.voxel import occupied_keys, pack_coords, unpack_keys, voxel_coords
+
+__all__ = ["CoverageResult", "LabelCoverage", "coverage", "per_label_coverage"]
+
+
+@dataclass(frozen=True)
+class CoverageResult:
+    """Eq. (5) on one voxel grid.
+
+    ``coverage`` = ``n_covered_gt_voxels / n_gt_voxels`` ∈ [0, 1]; ``plain_ratio`` =
+    ``n_fused_voxels / n_gt_voxels`` (all fused voxels, may exceed 1); ``n_fused_outside`` fused
+    voxels matched no ground-truth voxel (noise, background); ``voxel_m`` [m].
+    """
+
+    coverage: float
+    plain_ratio: float
+    n_gt_voxels: int
+    n_fused_voxels: int
+    n_covered_gt_voxels: int
+    n_fused_outside: int
+    voxel_m: float
+    tolerance_voxels: int
+
+    @property
+    def precision(self) -> float:
+        """Fraction of fused voxels that lie on (or within tolerance of) the ground truth."""
+        if self.n_fused_voxels == 0:
+            return float("nan")
+        return 1.0 - self.n_fused_outside / self.n_fused_voxels
+
+
+@dataclass(frozen=True)
+class LabelCoverage:
+    """Coverage of one ground-truth part (a leaf): ``n_covered_gt_voxels / n_gt_voxels``."""
+
+    label: int
+    coverage: float
+    n_gt_voxels: int
+    n_covered_gt_voxels: int
+
+
+def _offsets(r: int) -> NDArray[np.int64]:
+    rng = np.arange(-r, r + 1)
+    return np.stack(np.meshgrid(rng, rng, rng, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def _contains(sorted_keys: NDArray[np.int64], queries: NDArray[np.int64]) -> NDArray[np.bool_]:
+    if sorted_keys.size == 0:
+        return np.zeros(queries.shape, dtype=bool)
+    i = np.searchsorted(sorted_keys, queries)
+    i = np.minimum(i, sorted_keys.size - 1)
+    return sorted_keys[i] == queries
+
+
+def _covered(gt_keys: NDArray[np.int64], fused_keys: NDArray[np.int64],
+             r: int) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """(covered mask over gt_keys, matched mask over fused_keys)."""
+    if r == 0:
+        return _contains(fused_keys, gt_keys), _contains(gt_keys, fused_keys)
+    gt_ijk, fu_ijk = unpack_keys(gt_keys), unpack_keys(fused_keys)
+    covered = np.zeros(len(gt_keys), dtype=bool)
+    matched = np.zeros(len(fused_keys), dtype=bool)
+    for off in _offsets(r):
+        covered |= _contains(fused_keys, pack_coords(gt_ijk + off))
+        matched |= _contains(gt_keys, pack_coords(fu_ijk + off))
+    return covered, matched
+
+
+def _check(voxel_m: float, tolerance_voxels: int) -> tuple[float, int]:
+    v = positive(voxel_m, "voxel_m")
+    if int(tolerance_voxels) != tolerance_voxels or tolerance_voxels < 0:
+        raise ValueError(f"tolerance_voxels must be a non-negative integer, got "
+                         f"{tolerance_voxels!r}")
+    return v, int(tolerance_voxels)
+
+
+def coverage(fused_points_m: ArrayLike, gt_points_m: ArrayLike, *, voxel_m: float = 0.005,
+             origin_m: ArrayLike = (0.0, 0.0, 0.0), tolerance_voxels: int = 0) -> CoverageResult:
+    """Eq. (5) coverage of ``fused`` (N, 3) against ground truth ``gt`` (M, 3), both [m] in
+    one frame, on a common grid of edge ``voxel_m`` [m] anchored at ``origin_m`` [m]."""
+    v, r = _check(voxel_m, tolerance_voxels)
+    gt = as_points(gt_points_m, "gt_points_m")
+    if len(gt) == 0:
+        raise ValueError("gt_points_m is empty; coverage needs a non-empty ground truth")
+    gt_keys = occupied_keys(gt, v, origin_m)
+    fused_keys = occupied_keys(as_points(fused_points_m, "fused_points_m"), v, origin_m)
+    covered, matched = _covered(gt_keys, fused_keys, r)
+    n_gt, n_fu = len(gt_keys), len(fused_keys)
+    return CoverageResult(
+        coverage=float(covered.sum()) / n_gt,
+        plain_ratio=n_fu / n_gt,
+        n_gt_voxels=n_gt,
+        n_fused_voxels=n_fu,
+        n_covered_gt_voxels=int(covered.sum()),
+        n_fused_outside=int(n_fu - matched.sum()),
+        voxel_m=v,
+        tolerance_voxels=r,
+    )
+
+
+def per_label_coverage(fused_points_m: ArrayLike, gt_points_m: ArrayLike,
+                       gt_labels: ArrayLike, *, voxel_m: float = 0.005,
+                       origin_m: ArrayLike = (0.0, 0.0, 0.0),
+                       tolerance_voxels: int = 0) -> dict[int, LabelCoverage]:
+    """Eq. (5) per ground-truth part: for each label L (e.g. a leaf id), the fraction of the
+    voxels occupied by L's ground-truth points that the fused cloud occupies.
+
+    A voxel holding points of several labels counts towards each of them. Returns
+    ``{label: LabelCoverage}`` in ascending label order.
+    """
+    v, r = _check(voxel_m, tolerance_voxels)
+    gt = as_points(gt_points_m, "gt_points_m")
+    labels = np.asarray(gt_labels)
+    if labels.shape != (len(gt),) or (labels.size and labels.dtype.kind not in "iu"):
+        raise ValueError(f"gt_labels must be an integer array of shape ({len(gt)},), got "
+                         f"{labels.shape} {labels.dtype}")
+    if len(gt) == 0:
+        raise ValueError("gt_points_m is empty; coverage needs a non-empty ground truth")
+    fused_keys = occupied_keys(as_points(fused_points_m, "fused_points_m"), v, origin_m)
+    gt_ijk = voxel_coords(gt, v, origin_m)
+    pairs = np.unique(np.stack([labels.astype(np.int64), pack_coords(gt_ijk)], axis=1), axis=0)
+    covered, _ = _covered(pairs[:, 1], fused_keys, r)
+    out: dict[int, LabelCoverage] = {}
+    uniq, start, count = np.unique(pairs[:, 0], return_index=True, return_counts=True)
+    for lab, s, n in zip(uniq, start, count, strict=True):
+        c = int(covered[s:s + n].sum())
+        out[int(lab)] = LabelCoverage(int(lab), c / int(n), int(n), c)
+    return out
