@@ -1,0 +1,165 @@
+"""Occupancy map: marking, free-space carving, log-odds, inflation and exact sphere queries."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from algorithms.motion import FREE, OCCUPIED, UNKNOWN, OccupancyMap
+
+
+def _cube_distance_brute(points: np.ndarray, centres: np.ndarray, voxel: float) -> np.ndarray:
+    gap = np.maximum(np.abs(points[:, None, :] - centres[None, :, :]) - voxel / 2, 0.0)
+    return np.sqrt((gap ** 2).sum(-1)).min(axis=1)
+
+
+def _grid(n: int, voxel: float) -> np.ndarray:
+    g = np.stack(np.meshgrid(*[np.arange(-n, n + 1)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    return (g + 0.5) * voxel
+
+
+def test_marks_exactly_the_endpoint_voxels() -> None:
+    m = OccupancyMap(0.1)
+    cloud = np.array([[0.05, 0.05, 0.05], [0.01, 0.09, 0.02],   # both in voxel (0, 0, 0)
+                      [0.26, -0.01, 0.31],                       # voxel (2, -1, 3)
+                      [-0.15, 0.0, 0.999]])                      # voxel (-2, 0, 9)
+    m.integrate(cloud, None, carve_free=False)
+    assert {tuple(v) for v in m.occupied_voxels()} == {(0, 0, 0), (2, -1, 3), (-2, 0, 9)}
+    assert m.n_known == m.n_occupied == 3
+    q = np.array([[0.0, 0.0, 0.0], [0.0999, 0.0999, 0.0999], [0.1, 0.05, 0.05],
+                  [0.25, -0.05, 0.35], [-0.2, 0.0, 0.95], [-0.2001, 0.0, 0.95]])
+    np.testing.assert_array_equal(m.is_occupied(q), [True, True, False, True, True, False])
+    np.testing.assert_array_equal(m.state(q), [OCCUPIED, OCCUPIED, UNKNOWN, OCCUPIED,
+                                               OCCUPIED, UNKNOWN])
+    np.testing.assert_allclose(m.occupied_centers(), (m.occupied_voxels() + 0.5) * 0.1)
+
+
+def test_free_space_carving_axis_and_diagonal() -> None:
+    m = OccupancyMap(0.1)
+    m.integrate(np.array([[0.55, 0.05, 0.05]]), np.array([0.05, 0.05, 0.05]))
+    q = (np.array([[i, 0, 0] for i in range(7)]) + 0.5) * 0.1
+    np.testing.assert_array_equal(m.state(q), [FREE] * 5 + [OCCUPIED, UNKNOWN])
+    # A 2-D diagonal, traced by hand: the line y = 0.5 + (2/3)(x - 0.5) crosses x = 1
+    # (y = 0.83), y = 1 (x = 1.25), x = 2 (y = 1.5), y = 2 (x = 2.75), x = 3 (y = 2.17).
+    d = OccupancyMap(1.0)
+    d.integrate(np.array([[3.5, 2.5, 0.5]]), np.array([0.5, 0.5, 0.5]))
+    free = {(0, 0, 0), (1, 0, 0), (1, 1, 0), (2, 1, 0), (2, 2, 0)}
+    centres = d.voxel_center(np.array(sorted(free)))
+    assert np.all(d.state(centres) == FREE)
+    assert d.n_known == 6
+    assert d.occupied_voxels().tolist() == [[3, 2, 0]]
+
+
+def test_traversal_is_connected_for_random_rays() -> None:
+    rng = np.random.default_rng(0)
+    m = OccupancyMap(0.05)
+    origin = np.array([0.013, -0.021, 0.4])
+    ends = origin + rng.uniform(-1.0, 1.0, (300, 3))
+    keys = m._traverse(origin, ends, np.ones(300, dtype=bool))
+    # Every ray visits |di| + |dj| + |dk| + 1 voxels, the last being its end voxel.
+    i0 = np.floor(origin / 0.05).astype(int)
+    i1 = np.floor(ends / 0.05).astype(int)
+    assert keys.shape[0] == int(np.abs(i1 - i0).sum() + 300)
+    assert np.all(np.isin(m._pack(i1), keys))
+
+
+def test_log_odds_updates_and_hit_wins_within_a_scan() -> None:
+    m = OccupancyMap(0.1)
+    origin = np.array([0.05, 0.05, 0.05])
+    target = np.array([[0.35, 0.05, 0.05]])                 # voxel (3, 0, 0)
+    m.integrate(target, origin)
+    # One scan: a ray ending in (3,0,0) and a longer ray through it; the hit wins.
+    m2 = OccupancyMap(0.1)
+    m2.integrate(np.array([[0.35, 0.05, 0.05], [0.75, 0.05, 0.05]]), origin)
+    assert m2.state(target)[0] == OCCUPIED
+    # Later scans that pass through it lower it by logit(0.4) = -0.405 each: after one hit
+    # (+0.847) two misses leave +0.036 (occupied), three give -0.37 (free).
+    through = np.array([[0.75, 0.05, 0.05]])
+    for expected in (OCCUPIED, OCCUPIED, FREE):
+        m.integrate(through, origin)
+        assert m.state(target)[0] == expected
+    # Clamping: 50 hits saturate at logit(0.971) = 3.51 (not 42.4), so 8 misses leave 0.27
+    # and the 9th frees the voxel.
+    c = OccupancyMap(0.1)
+    for _ in range(50):
+        c.integrate(target, origin)
+    for _ in range(8):
+        c.integrate(through, origin)
+    assert c.state(target)[0] == OCCUPIED
+    c.integrate(through, origin)
+    assert c.state(target)[0] == FREE
+
+
+def test_max_range_truncates_rays() -> None:
+    m = OccupancyMap(0.1)
+    m.integrate(np.array([[0.95, 0.05, 0.05]]), np.array([0.05, 0.05, 0.05]), max_range_m=0.5)
+    q = (np.array([[i, 0, 0] for i in range(10)]) + 0.5) * 0.1
+    np.testing.assert_array_equal(m.state(q), [FREE] * 6 + [UNKNOWN] * 4)
+    assert m.n_occupied == 0
+
+
+@pytest.mark.parametrize(("radius_voxels", "expected"), [(0.0, 1), (1.0, 27), (2.0, 81)])
+def test_inflation_grows_by_the_right_number_of_voxels(radius_voxels: float,
+                                                       expected: int) -> None:
+    # Voxel centres within r of the unit cube: r = 1 voxel gives the 3x3x3 block; r = 2 adds
+    # the 6 x 9 face-adjacent centres at distance 1.5 to 1.66 voxels (edge ones are at 2.12).
+    v = 0.02
+    m = OccupancyMap(v, inflation_radius_m=radius_voxels * v)
+    m.integrate(np.array([[0.01, 0.01, 0.01]]), None, carve_free=False)
+    assert int(m.is_occupied(_grid(4, v)).sum()) == expected
+
+
+def test_distance_and_sphere_queries_match_brute_force() -> None:
+    rng = np.random.default_rng(4)
+    v = 0.05
+    m = OccupancyMap(v, inflation_radius_m=0.03)
+    m.integrate(rng.uniform(-0.4, 0.4, (300, 3)), np.array([1.0, 0.0, 0.0]))
+    centres = m.occupied_centers()
+    q = rng.uniform(-0.6, 0.6, (800, 3))
+    exact = _cube_distance_brute(q, centres, v)
+    np.testing.assert_allclose(m.distance_to_occupied(q), exact, atol=1e-12)
+    radii = rng.uniform(0.0, 0.1, 800)
+    np.testing.assert_array_equal(m.spheres_in_collision(q, radii), exact <= radii + 0.03)
+    assert m.any_collision(q, radii) == bool(np.any(exact <= radii + 0.03))
+    far = np.array([[5.0, 5.0, 5.0]])
+    assert not m.any_collision(far, 0.1)
+    assert OccupancyMap(v).distance_to_occupied(far)[0] == np.inf
+
+
+def test_capsules_never_miss_and_over_report_at_most_a_quarter_voxel() -> None:
+    rng = np.random.default_rng(9)
+    v = 0.04
+    m = OccupancyMap(v)
+    m.integrate(rng.uniform(-0.3, 0.3, (120, 3)), None, carve_free=False)
+    centres = m.occupied_centers()
+    p0 = rng.uniform(-0.5, 0.5, (100, 3))
+    p1 = p0 + rng.uniform(-0.3, 0.3, (100, 3))
+    r = rng.uniform(0.0, 0.06, 100)
+    got = m.capsules_in_collision(p0, p1, r)
+    # Dense samples (<= 0.26 mm apart) give the true axis-to-cubes distance within 0.13 mm.
+    t = np.linspace(0.0, 1.0, 2001)
+    true_d = np.array([_cube_distance_brute(a + t[:, None] * (b - a), centres, v).min()
+                       for a, b in zip(p0, p1, strict=True)])
+    assert np.all(got[true_d <= r - 2e-4])
+    assert not np.any(got[true_d > r + v / 4 + 2e-4])
+    assert 10 < int(got.sum()) < 90  # both outcomes occur
+
+
+def test_bad_input_is_rejected() -> None:
+    with pytest.raises(ValueError, match="voxel_m"):
+        OccupancyMap(0.0)
+    with pytest.raises(ValueError, match="inflation_radius_m"):
+        OccupancyMap(0.1, inflation_radius_m=-1.0)
+    with pytest.raises(ValueError, match="p_hit"):
+        OccupancyMap(0.1, p_hit=1.0)
+    m = OccupancyMap(0.1)
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        m.integrate(np.zeros((4, 2)), np.zeros(3))
+    with pytest.raises(ValueError, match="non-finite"):
+        m.integrate(np.array([[np.nan, 0.0, 0.0]]), np.zeros(3))
+    with pytest.raises(ValueError, match="sensor_origin is None"):
+        m.integrate(np.zeros((1, 3)), None)
+    with pytest.raises(ValueError, match="radii_m"):
+        m.spheres_in_collision(np.zeros((1, 3)), -0.1)
+    with pytest.raises(ValueError, match="beyond"):
+        m.integrate(np.array([[1e6, 0.0, 0.0]]), None, carve_free=False)

@@ -1,0 +1,168 @@
+"""OMPL joint-space planning: a wall in joint space, failures, time-outs, determinism."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from algorithms.motion import (
+    JointSpacePlanner,
+    PlanningFailure,
+    densify,
+    plan_joint_path,
+    seed_ompl,
+    set_ompl_log_level,
+    validate_path,
+)
+
+LO = -np.pi * np.ones(6)
+HI = np.pi * np.ones(6)
+START = np.array([-1.5, 0.0, 0.0, 0.0, 0.0, 0.0])
+GOAL = np.array([1.5, 0.0, 0.0, 0.0, 0.0, 0.0])
+
+
+def wall(q: np.ndarray) -> bool:
+    """A box of joint space forbidden in joints 0 and 1: |q0| < 0.5 and |q1| < 2.5."""
+    return not (abs(q[0]) < 0.5 and abs(q[1]) < 2.5)
+
+
+def enclosed_goal(q: np.ndarray) -> bool:
+    """The goal sits in a free pocket walled off by a forbidden spherical shell."""
+    r = float(np.linalg.norm(q - GOAL))
+    return wall(q) and not (0.2 < r < 0.5)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _seed() -> None:
+    set_ompl_log_level("error")
+    seed_ompl(42)
+
+
+@pytest.mark.parametrize("planner", ["rrtconnect", "rrt"])
+def test_finds_a_path_around_the_wall(planner: str) -> None:
+    # The straight segment crosses the wall, so a real detour is needed.
+    assert not validate_path(np.vstack([START, GOAL]), wall, 0.01).valid
+    res = JointSpacePlanner(wall, LO, HI, planner=planner).plan(  # type: ignore[arg-type]
+        START, GOAL, time_limit_s=5.0)
+    assert res.planner == planner
+    np.testing.assert_array_equal(res.waypoints[0], START)
+    np.testing.assert_array_equal(res.waypoints[-1], GOAL)
+    check = validate_path(res.waypoints, wall, 0.002)
+    assert check.valid, check
+    assert check.n_checked > res.length_rad / 0.002
+    # Going around means |q1| >= 2.5 somewhere, so the path is longer than 2 * sqrt(2.5^2+1).
+    assert np.abs(res.waypoints[:, 1]).max() >= 2.5
+    assert res.length_rad > 2 * np.hypot(2.5, 1.0) - 1e-9
+    assert res.planning_time_s < 5.0
+    assert np.all(res.waypoints >= LO) and np.all(res.waypoints <= HI)
+
+
+def test_interpolation_and_direct_segment() -> None:
+    p = JointSpacePlanner(wall, LO, HI)
+    res = p.plan(START, GOAL, time_limit_s=5.0, interpolate_step_rad=0.05)
+    steps = np.linalg.norm(np.diff(res.waypoints, axis=0), axis=1)
+    assert steps.max() <= 0.05 + 1e-12
+    assert validate_path(res.waypoints, wall, 0.002).valid
+    a, b = np.full(6, 1.0), np.full(6, 2.0)
+    direct = p.plan(a, b)
+    assert direct.planner == "direct"
+    np.testing.assert_array_equal(direct.waypoints, np.vstack([a, b]))
+    sampled = p.plan(a, b, try_direct=False, time_limit_s=2.0)
+    assert sampled.planner == "rrtconnect"
+    assert validate_path(sampled.waypoints, wall, 0.002).valid
+    # The OMPL motion check step for the [-π, π]^6 box is 0.001 of its diagonal.
+    assert p.motion_check_step_rad == pytest.approx(0.001 * np.sqrt(6) * 2 * np.pi)
+
+
+def test_invalid_endpoints_fail_fast_and_clearly() -> None:
+    p = JointSpacePlanner(wall, LO, HI)
+    inside = np.zeros(6)
+    for start, goal, reason in [(inside, GOAL, "invalid_start"),
+                                (START, inside, "invalid_goal"),
+                                (START, np.full(6, 4.0), "out_of_bounds")]:
+        t0 = time.perf_counter()
+        with pytest.raises(PlanningFailure) as err:
+            p.plan(start, goal, time_limit_s=5.0)
+        assert err.value.reason == reason
+        assert time.perf_counter() - t0 < 0.5
+    assert isinstance(err.value, ValueError)
+    with pytest.raises(ValueError, match="allowed: rrtconnect, rrt"):
+        JointSpacePlanner(wall, LO, HI, planner="prm")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="6 finite joint values"):
+        p.plan(np.zeros(5), GOAL)
+    with pytest.raises(ValueError, match="upper_rad > lower_rad"):
+        JointSpacePlanner(wall, HI, LO)
+
+
+@pytest.mark.parametrize("planner", ["rrtconnect", "rrt"])
+def test_unreachable_goal_times_out_within_the_limit(planner: str) -> None:
+    limit = 0.3
+    t0 = time.perf_counter()
+    with pytest.raises(PlanningFailure) as err:
+        plan_joint_path(enclosed_goal, START, GOAL, LO, HI, planner=planner,  # type: ignore[arg-type]
+                        time_limit_s=limit)
+    elapsed = time.perf_counter() - t0
+    assert err.value.reason == "timeout"
+    assert limit <= err.value.planning_time_s < limit + 0.25
+    assert elapsed < limit + 0.5
+
+
+def test_validity_errors_propagate() -> None:
+    def broken(q: np.ndarray) -> bool:
+        if abs(q[0] - START[0]) > 1e-9:
+            raise RuntimeError("collision checker failed")
+        return True
+
+    p = JointSpacePlanner(broken, LO, HI)
+    goal = START.copy()
+    goal[1] = 0.1  # start and goal pass the pre-check; any sampled state raises inside OMPL
+    with pytest.raises(RuntimeError, match="collision checker failed"):
+        p.plan(START, goal, try_direct=False)
+
+
+def test_validate_path_counts_by_hand() -> None:
+    def gap(q: np.ndarray) -> bool:
+        return not (0.45 < q[0] < 0.55)
+
+    path = np.array([[0.0], [1.0], [1.0], [3.0]])
+    v = validate_path(path, gap, 0.1)
+    # Segment 0: 0.1, ..., 1.0 (10 checks, 0.5 fails); segment 1: zero length (1 check);
+    # segment 2: 1.1, ..., 3.0 (20 checks); plus the first waypoint.
+    assert (v.n_checked, v.n_invalid, v.invalid_segments) == (32, 1, (0,))
+    assert v.first_invalid is not None and v.first_invalid[0] == pytest.approx(0.5)
+    d = densify(path, 0.25)
+    assert d.shape == (1 + 4 + 1 + 8, 1)
+    np.testing.assert_array_equal(d[[0, 4, 5, -1]], path)
+
+
+_SCRIPT = textwrap.dedent("""
+    import numpy as np
+    from algorithms.motion import JointSpacePlanner, seed_ompl, set_ompl_log_level
+    set_ompl_log_level("error")
+    seed_ompl(SEED)
+    def wall(q):
+        return not (abs(q[0]) < 0.5 and abs(q[1]) < 2.5)
+    p = JointSpacePlanner(wall, -np.pi * np.ones(6), np.pi * np.ones(6))
+    s, g = np.zeros(6), np.zeros(6)
+    s[0], g[0] = -1.5, 1.5
+    a = p.plan(s, g, time_limit_s=5.0).waypoints
+    b = p.plan(g, s, time_limit_s=5.0, simplify=False).waypoints
+    print(a.tobytes().hex(), b.tobytes().hex())
+""")
+
+
+def test_same_ompl_seed_same_paths_across_processes() -> None:
+    def run(seed: int) -> str:
+        out = subprocess.run([sys.executable, "-c", _SCRIPT.replace("SEED", str(seed))],
+                             capture_output=True, text=True, timeout=60, check=True)
+        return out.stdout.strip()
+
+    first = run(7)
+    assert first == run(7)
+    assert len(first) > 100
+    assert first != run(8)  # the seed really drives the samples (raw RRTConnect path differs)
