@@ -17,9 +17,13 @@ simulated-annealing acceptance:
 
 One addition to the seed's description, on by default and switchable
 (``seed_nearest_neighbour``): one particle of the initial swarm is the nearest-neighbour order
-instead of a random permutation. On 79 random 6-D viewpoints this lets 300-1500 iterations
-reach (and beat by ~1.5 %) a 2-opt local optimum, which a fully random swarm needs several
-thousand iterations to approach.
+instead of a random permutation. On 79 random 6-D viewpoints with 1-4 candidates each,
+1000-1500 iterations then land at 0.98-1.01 times the 2-opt cost, where a fully random swarm
+is still 1-6 % above 2-opt after 5000 iterations. The seeded swarm can stay in the
+nearest-neighbour basin, though: on one 79 x 8-candidate instance a random swarm ran for 3000
+iterations ended 2.3 % below the seeded one. Pass ``False`` for the seed's random swarm.
+For a final local polish, hand the result's order to
+``baselines.two_opt(problem, initial_order=result.order)``, which never makes it worse.
 
 The configuration choice (1..8 IK candidates per viewpoint) is not part of the particle: every
 order is scored with its optimal configurations by the min-plus dynamic programme of
@@ -101,10 +105,10 @@ def _check(name: str, value: float, lo: float, hi: float, lo_open: bool = False,
 
 
 def order_by_hpso(problem: OrderingProblem, *, rng: np.random.Generator | int,
-         iterations: int = 1000, n_particles: int = 48, mutation_rate: float = 0.9,
-         mutation: Mutation = "mixed", t0: float | None = None, t_final_ratio: float = 1e-3,
-         seed_nearest_neighbour: bool = True,
-         initial_orders: IntArray | None = None) -> OrderingResult:
+                  iterations: int = 1000, n_particles: int = 48, mutation_rate: float = 0.9,
+                  mutation: Mutation = "mixed", t0: float | None = None,
+                  t_final_ratio: float = 1e-3, seed_nearest_neighbour: bool = True,
+                  initial_orders: IntArray | None = None) -> OrderingResult:
     """Order the viewpoints of ``problem`` by HPSO (seed section 2.1.3, fitness eq. (1)).
 
     Parameters:
