@@ -29,7 +29,7 @@ from twin.robot.sensor_head import (
     ms_vfov_deg,
 )
 from twin.robot.ugv import wheel_radius_m
-from twin.robot.ur5 import EXCLUDED_BODY_PAIRS, LINK_NAMES
+from twin.robot.ur5 import EXCLUDED_BODY_PAIRS, LINK_NAMES, MAX_COLLISION_MARGIN_M
 
 ARM = "ur5/"
 UGV = "ugv/"
@@ -216,7 +216,7 @@ def test_home_is_collision_free(model: mujoco.MjModel) -> None:
     # upper arm swung down into the deck
     ((0.0, 0.5, 0.0, 0.0, 0.0, 0.0), {("ugv/chassis", "ur5/upper_arm_link")}),
     # wrist 2 turns the camera back against the forearm
-    ((0.0, -1.57, 1.5, 0.0, -2.094, 0.0), {("ur5/forearm_link", "ur5/sensor_head")}),
+    ((0.0, -1.57, 1.5, 0.0, -2.094, 0.0), {("ur5/forearm_link", "ur5/tool0")}),
     # the arm standing straight up touches nothing
     ((0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0), set()),
 ])
@@ -250,12 +250,13 @@ def test_contacts_only_between_collision_geoms_and_never_excluded_pairs(
 
 
 def test_excluded_wrist_pairs_have_constant_distance(model: mujoco.MjModel) -> None:
-    """forearm–wrist_2 and wrist_1–wrist_3 cannot move relative to each other's capsule
+    """forearm–wrist_2, wrist_1–wrist_3 and wrist_2–sensor bracket keep a q-independent
     distance, which is why excluding them loses nothing."""
     d = mujoco.MjData(model)
     adr = _arm_qadr(model)
-    pairs = [("forearm_link_1_col", "wrist_2_link_0_col"), ("wrist_1_link_0_col",
-                                                             "wrist_3_link_0_col")]
+    pairs = [("forearm_link_1_col", "wrist_2_link_0_col"),
+             ("wrist_1_link_0_col", "wrist_3_link_0_col"),
+             ("wrist_2_link_0_col", "bracket_col")]
     ids = [(model.geom(ARM + a).id, model.geom(ARM + b).id) for a, b in pairs]
     dist = {p: [] for p in ids}
     rng = np.random.default_rng(24)
@@ -277,6 +278,31 @@ def test_collision_margin_inflates_capsules() -> None:
         else:
             assert thin.geom_contype[i] == 0 and thin.geom_conaffinity[i] == 0
             assert np.array_equal(fat.geom_size[i], thin.geom_size[i])
+
+
+def test_largest_margin_leaves_no_permanent_contact() -> None:
+    """At MAX_COLLISION_MARGIN_M no pair of bodies touches in every configuration (a pair
+    that did would make every configuration read as a collision), and home stays free."""
+    scenario = dataclasses.replace(
+        Scenario(), arm=ArmConfig(collision_margin_m=MAX_COLLISION_MARGIN_M))
+    m = _assemble(scenario)
+    d = mujoco.MjData(m)
+    adr = _arm_qadr(m)
+    always: set[tuple[str, str]] | None = None
+    rng = np.random.default_rng(25)
+    for q in rng.uniform(-np.pi, np.pi, size=(300, 6)):
+        d.qpos[adr] = q
+        mujoco.mj_forward(m, d)
+        pairs = _contacts(m, d)
+        always = pairs if always is None else always & pairs
+    assert always == set()
+    mujoco.mj_resetDataKeyframe(m, d, m.key(ARM + "home").id)
+    mujoco.mj_forward(m, d)
+    assert d.ncon == 0, _contacts(m, d)
+    with pytest.raises(ConfigError, match="collision_margin_m"):
+        build_ur5(ArmConfig(collision_margin_m=0.03))
+    with pytest.raises(ConfigError, match="collision_margin_m"):
+        add_sensor_head(build_ur5(ArmConfig()), MSConfig(), collision_margin_m=0.03)
 
 
 def test_ugv_geometry_and_mount() -> None:

@@ -12,10 +12,10 @@ the flange's +y (tilted 1.72° towards +x), its image x axis is the flange norma
 The MS camera sits beside the colour camera with the same orientation, its origin at
 ``MSConfig.cam_T_ms_translation_m`` in the colour camera frame (:func:`rgbd_T_ms`).
 
-``add_sensor_head`` adds a body ``sensor_head`` to the flange body with box housings (visual
-group 2 and collision group 3), sites ``rgbd_cam`` and ``ms_cam`` whose frames are the OpenCV
-camera frames, and MuJoCo preview cameras ``rgbd_preview`` and ``ms_preview``. Call it on the
-arm's own spec before the scene attaches it, so these names get the ``ur5/`` prefix too.
+``add_sensor_head`` adds to the flange body box housings (visual group 2 and collision group
+3), sites ``rgbd_cam`` and ``ms_cam`` whose frames are the OpenCV camera frames, and MuJoCo
+preview cameras ``rgbd_preview`` and ``ms_preview``. Call it on the arm's own spec before the
+scene attaches it, so these names get the ``ur5/`` prefix too.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from algorithms.geometry.transforms import nearest_rotation, quat_wxyz_from_matrix
 from twin.config.schema import ArmConfig, MSConfig
 from twin.errors import ConfigError, SceneError
-from twin.robot.ur5 import FLANGE_BODY_NAME
+from twin.robot.ur5 import FLANGE_BODY_NAME, check_collision_margin
 
 if TYPE_CHECKING:
     import mujoco
@@ -43,7 +43,6 @@ __all__ = [
     "RGBD_CAM_SITE",
     "RGBD_PREVIEW_CAMERA",
     "RGB_VFOV_DEG",
-    "SENSOR_HEAD_BODY",
     "TCP_T_RGBD",
     "TCP_T_RGBD_PRINTED",
     "XIMEA_SIZE_M",
@@ -84,7 +83,6 @@ AZURE_KINECT_SIZE_M = (0.103, 0.126, 0.039)
 #: XIMEA xiQ MQ022 housing (26 × 26 mm, 31 mm deep) plus a ~25 mm lens, along x, y, z [m].
 XIMEA_SIZE_M = (0.026, 0.026, 0.056)
 
-SENSOR_HEAD_BODY = "sensor_head"
 RGBD_CAM_SITE = "rgbd_cam"
 MS_CAM_SITE = "ms_cam"
 RGBD_PREVIEW_CAMERA = "rgbd_preview"
@@ -147,22 +145,24 @@ def _box_inertia(mass_kg: float, size_m: tuple[float, float, float]) -> FloatArr
 def add_sensor_head(flange_body: mujoco.MjsBody | mujoco.MjSpec, ms_cfg: MSConfig, *,
                     collision_margin_m: float = ArmConfig().collision_margin_m
                     ) -> mujoco.MjsBody:
-    """Add the sensor head to ``flange_body`` (the UR5's ``tool0``) and return its body.
+    """Add the sensor head to ``flange_body`` (the UR5's massless ``tool0``) and return it.
 
     ``flange_body`` may also be the arm's whole ``MjSpec`` from ``build_ur5``; its ``tool0``
     body is used then.
 
-    Adds body ``sensor_head`` (welded at the flange frame) with the Kinect housing, the XIMEA
-    housing and the bracket as boxes (visual group 2, collision group 3 inflated by
-    ``collision_margin_m`` [m]; pass ``ArmConfig.collision_margin_m``), sites ``rgbd_cam`` at
+    Adds to the flange body the Kinect housing, the XIMEA housing and the bracket as boxes
+    (visual group 2, collision group 3 inflated by ``collision_margin_m`` [m]; pass
+    ``ArmConfig.collision_margin_m``), sites ``rgbd_cam`` at
     :data:`TCP_T_RGBD` and ``ms_cam`` at ``TCP_T_RGBD @ rgbd_T_ms(...)`` (OpenCV frames), and
     cameras ``rgbd_preview`` (fovy 59°) and ``ms_preview`` (fovy from ``ms_cfg``, resolution
-    ``width × height``), each the site's frame turned by ``diag(1, -1, -1)``.
+    ``width × height``), each the site's frame turned by ``diag(1, -1, -1)``; and sets the
+    flange body's inertial to the head's (0.67 kg). The head's geoms ride on the flange body
+    itself, so ``build_ur5``'s exclusion of ``wrist_2``–``tool0`` covers them (the head lies
+    in front of the flange plane, wrist 2 behind it).
     """
     import mujoco
 
-    if not 0.0 <= collision_margin_m <= 0.05:
-        raise ConfigError(f"collision_margin_m = {collision_margin_m} m; allowed: 0 .. 0.05 m")
+    margin = check_collision_margin(collision_margin_m)
     try:
         tcp_T_ms = TCP_T_RGBD @ rgbd_T_ms(ms_cfg.cam_T_ms_translation_m)
     except ValueError as exc:
@@ -174,9 +174,11 @@ def add_sensor_head(flange_body: mujoco.MjsBody | mujoco.MjSpec, ms_cfg: MSConfi
             raise SceneError(f"the spec has no body {FLANGE_BODY_NAME!r} to carry the sensor "
                              "head; pass the spec from twin.robot.ur5.build_ur5 or its tool0")
         flange_body = body
-    head = flange_body.add_body()
-    head.name = SENSOR_HEAD_BODY
-    head.gravcomp = 1.0
+    if flange_body.mass != 0.0:
+        raise SceneError(f"flange body {flange_body.name!r} already has a mass of "
+                         f"{flange_body.mass} kg; the sensor head sets the flange's inertial "
+                         "and needs the massless tool0 of build_ur5")
+    head = flange_body
 
     def cam_box(cam_T: FloatArray, size: tuple[float, float, float]) -> FloatArray:
         # the housing's front face lies in the camera's z = 0 plane, the body behind it
@@ -198,12 +200,13 @@ def add_sensor_head(flange_body: mujoco.MjsBody | mujoco.MjSpec, ms_cfg: MSConfi
     com = sum(p[4] * p[1][:3, 3] for p in parts) / total
     inertia = np.zeros((3, 3))
     for name, tcp_T_box, size, rgba, mass in parts:
-        _add_box(head, name, tcp_T_box, size, rgba, collision_margin_m)
+        _add_box(head, name, tcp_T_box, size, rgba, margin)
         r = tcp_T_box[:3, :3]
         d = tcp_T_box[:3, 3] - com
         inertia += r @ np.diag(_box_inertia(mass, size)) @ r.T
         inertia += mass * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
     head.explicitinertial = True
+    head.gravcomp = 1.0
     head.mass = total
     head.ipos = com.tolist()
     head.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1],

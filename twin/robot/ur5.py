@@ -12,10 +12,13 @@ plane): collision capsules (geom group 3, radii inflated by ``ArmConfig.collisio
 and plain visual cylinders (group 2, ``contype = conaffinity = 0``) in UR grey and blue.
 Inertials follow the UR5's published link masses, distributed over the capsules.
 
-Self-collision: contacts between adjacent links are excluded, and so are the two wrist pairs
-whose distance the kinematics fixes (``forearm``–``wrist_2``: 0.093 m apart for every q;
-``wrist_1``–``wrist_3``: ``d5`` = 0.09465 m apart), which can never touch on the real arm.
-Every other pair, and everything against the UGV and the sensor head, is checked.
+Self-collision: contacts between adjacent links are excluded, and so are the pairs whose
+separation the kinematics fixes, which can never touch on the real arm: ``forearm``–``wrist_2``
+(0.093 m apart for every q), ``wrist_1``–``wrist_3`` (``d5`` = 0.09465 m apart) and
+``wrist_2``–``tool0`` (wrist 2 lies wholly behind the flange plane, tools in front of it).
+Every other pair, and everything against the UGV, is checked. The base and the shoulder column
+are cylinders (their flat ends are not inflated, so they never reach into the deck); all other
+links are capsules.
 
 Names carry no prefix here: the scene attaches this spec with ``prefix="ur5/"``
 (``MjSpec.attach(spec, prefix="ur5/", site=...)``), which prefixes bodies, joints, geoms,
@@ -54,7 +57,9 @@ __all__ = [
     "HOME_KEY_NAME",
     "JOINT_NAMES",
     "LINK_NAMES",
+    "MAX_COLLISION_MARGIN_M",
     "build_ur5",
+    "check_collision_margin",
     "tcp_site_name",
 ]
 
@@ -75,7 +80,14 @@ EXCLUDED_BODY_PAIRS: tuple[tuple[str, str], ...] = (
     ("wrist_2_link", "wrist_3_link"),
     ("forearm_link", "wrist_2_link"),
     ("wrist_1_link", "wrist_3_link"),
+    ("wrist_2_link", FLANGE_BODY_NAME),
 )
+#: Largest collision margin [m] the arm accepts. The real wrist is compact: above 0.0238 m
+#: the inflated wrist 3 touches the forearm for every wrist-1 angle (they are 0.1327 m apart
+#: at most, radii 0.045 + 0.04 m), and the sensor head touches wrist 1, so every
+#: configuration would read as a collision. (The shoulder housing would also touch the deck
+#: above 0.029 m.)
+MAX_COLLISION_MARGIN_M = 0.02
 
 GREY = (0.74, 0.76, 0.78, 1.0)
 BLUE = (0.33, 0.56, 0.76, 1.0)
@@ -115,10 +127,13 @@ def _link_segments(dh: DHParams) -> dict[str, tuple[_Segment, ...]]:
     return {
         "shoulder_link": (
             _Segment((0.0, 0.0, _BASE_HEIGHT_M), (0.0, 0.0, d1), 0.06, BLUE, capsule=False),
-            _Segment((0.0, 0.0, d1), (0.0, -0.08, d1), 0.06, BLUE),
+            # the whole joint-2 housing: symmetric about joint 2, so it may ride on this link
+            _Segment((0.0, 0.0, d1), (0.0, -so, d1), 0.06, BLUE),
         ),
         "upper_arm_link": (
-            _Segment((0.0, 0.0, so), (a2, 0.0, so), 0.055, GREY),
+            # the tube starts off the joint-2 axis: nothing on it keeps a q-independent
+            # distance to the base or the deck
+            _Segment((-0.06, 0.0, so), (a2, 0.0, so), 0.055, GREY),
         ),
         "forearm_link": (
             _Segment((0.0, 0.0, fo), (0.0, 0.0, so), 0.05, BLUE),
@@ -197,13 +212,24 @@ def _set_inertial(body: mujoco.MjsBody, segments: tuple[_Segment, ...], mass_kg:
     body.fullinertia = full.tolist()
 
 
+def check_collision_margin(margin_m: float) -> float:
+    """``margin_m`` [m] as a float, or ConfigError unless 0 ≤ margin ≤ MAX_COLLISION_MARGIN_M."""
+    m = float(margin_m)
+    if not 0.0 <= m <= MAX_COLLISION_MARGIN_M:
+        raise ConfigError(f"arm.collision_margin_m = {m} m; allowed: 0 .. "
+                          f"{MAX_COLLISION_MARGIN_M} m (larger margins make the UR5's wrist "
+                          "touch its forearm in every configuration)")
+    return m
+
+
 def build_ur5(arm_cfg: ArmConfig) -> mujoco.MjSpec:
     """A UR5 (CB3) ``MjSpec`` from the standard DH parameters ``UR5_DH``.
 
     Bodies ``base`` → ``shoulder_link`` … ``wrist_3_link`` → ``tool0``; hinge joints named
     ``JOINT_NAMES`` limited to ``UR5_JOINT_LIMITS_RAD`` [rad] (±2π, elbow ±π); site ``flange``
     (= ``tcp_site_name``) at the DH end frame; keyframe ``home`` at ``arm_cfg.home_rad``
-    [rad]. Raises ConfigError if ``home_rad`` is outside the joint limits.
+    [rad]. Raises ConfigError if ``home_rad`` is outside the joint limits or
+    ``collision_margin_m`` exceeds :data:`MAX_COLLISION_MARGIN_M`.
     """
     import mujoco
 
@@ -211,9 +237,7 @@ def build_ur5(arm_cfg: ArmConfig) -> mujoco.MjSpec:
         home = check_joint_limits(arm_cfg.home_rad, UR5_JOINT_LIMITS_RAD)
     except ValueError as exc:
         raise ConfigError(f"arm.home_rad: {exc}") from exc
-    margin = float(arm_cfg.collision_margin_m)
-    if not 0.0 <= margin <= 0.05:
-        raise ConfigError(f"arm.collision_margin_m = {margin} m; allowed: 0 .. 0.05 m")
+    margin = check_collision_margin(arm_cfg.collision_margin_m)
     dh = UR5_DH
 
     spec = mujoco.MjSpec()
