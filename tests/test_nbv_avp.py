@@ -169,6 +169,13 @@ def test_flat_plant_gets_a_slab_hull() -> None:
     for e in est:
         assert e.viewpoint is not None
         assert -e.viewpoint.optical_axis[2] > np.cos(np.deg2rad(30.0))
+    # A collinear "plant" (a bare stem) gets a thin 4-sided prism hull and still an AVP: in
+    # the +x hemisphere, horizontal (the gap search ends mid-window, away from the stem).
+    stem = np.column_stack([np.zeros(300), np.zeros(300), np.linspace(0.0, 0.5, 300)])
+    (e,) = estimate_avps(stem, [np.arange(100, 140)], [[1.0, 0, 0]], rng=0)
+    assert e.viewpoint is not None
+    u = -e.viewpoint.optical_axis
+    assert u[0] >= 0.0 and abs(u[2]) < np.sin(np.deg2rad(10.0))
 
 
 def test_deterministic_for_a_seed() -> None:

@@ -84,9 +84,11 @@ def chord_from_angle(angle_rad: ArrayLike) -> FloatArray:
     return 2.0 * np.sin(0.5 * a)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class DirectionGrid:
     """A fixed set of unit directions covering the sphere, with a kd-tree on them.
+
+    Compared by identity (grids are built once per spacing and shared).
 
     Attributes:
         directions: ``(n, 3)`` unit vectors (read-only).

@@ -51,9 +51,9 @@ def as_points(points: ArrayLike, name: str = "points", min_points: int = 1) -> F
     return arr
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class HullPolygon:
-    """One planar face of a convex hull.
+    """One planar face of a convex hull (compared by identity).
 
     Attributes:
         normal: outward unit normal (3,).
@@ -118,8 +118,9 @@ def convex_hull_polygons(points: ArrayLike, angle_tol_deg: float = 1.0,
             f"{sv.tolist()}")
     try:
         hull = ConvexHull(pts)
-    except QhullError as exc:  # pragma: no cover - guarded by the rank test above
-        raise ValueError(f"Qhull could not build the convex hull: {exc}") from exc
+    except QhullError as exc:  # nearly flat clouds can still fail Qhull's precision checks
+        raise ValueError(f"Qhull could not build the convex hull (flat or collinear within "
+                         f"rounding?): {exc}") from exc
 
     simplices = hull.simplices
     normals = hull.equations[:, :3]

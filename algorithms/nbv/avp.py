@@ -155,7 +155,7 @@ def _plant_hull(pts: FloatArray, angle_tol_deg: float,
             raise ValueError("the plant cloud is a single point repeated; Algorithm 1 needs a "
                              "3-D plant") from None
         eps = 1e-3 * float(sv[0] / np.sqrt(pts.shape[0])) + 1e-9
-        thin = [ax for ax, s in zip(vt, sv, strict=True) if s <= 1e-9 * sv[0]]
+        thin = [ax for ax, s in zip(vt, sv, strict=True) if s <= 1e-6 * sv[0]] or [vt[-1]]
         stacks = [pts]
         for ax in thin:
             stacks += [pts + eps * ax, pts - eps * ax]

@@ -14,8 +14,9 @@ of the base plane at the viewpoint's longitude
 (:func:`~algorithms.geometry.hemisphere.meridian_radius`):
 
 * ``z = -u``: the optical axis points from the viewpoint to the centre (OpenCV, z forward);
-* ``x`` = the radius ``e_ρ`` made perpendicular to ``z`` (Gram-Schmidt), which is the meridian
-  tangent ``x = sin θ · e_ρ - cos θ · a`` for ``θ > 0``, the sign keeping ``x · e_ρ ≥ 0``;
+* ``x`` = the radius ``e_ρ`` made perpendicular to ``z`` (Gram-Schmidt, through
+  :func:`algorithms.geometry.transforms.look_at`), which is the meridian tangent
+  ``x = sin θ · e_ρ - cos θ · a`` for ``θ > 0``, the sign keeping ``x · e_ρ ≥ 0``;
 * ``y = z × x`` (right-hand rule); for ``θ > 0`` this is the horizontal ``e_ρ × a``.
 
 Degenerate cases (documented fallbacks):
@@ -46,6 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from algorithms.geometry.hemisphere import as_unit_vector, meridian_radius
+from algorithms.geometry.transforms import look_at
 
 FloatArray = NDArray[np.float64]
 ViewpointKind = Literal["fvp", "vvp", "avp", "start"]
@@ -57,7 +59,7 @@ DEFAULT_SIGHT_DISTANCE_M = 0.5
 UP = np.array([0.0, 0.0, 1.0])
 _BASE_X = np.array([1.0, 0.0, 0.0])
 #: |sin θ| below which a viewpoint counts as on the hemisphere's rim.
-RIM_TOL = 1e-9
+RIM_TOL = 1e-7
 
 
 def check_sight_distance(sight_distance_m: float) -> float:
@@ -157,18 +159,16 @@ def hemisphere_rotation(direction: ArrayLike, axis: ArrayLike = UP,
     """
     u = as_unit_vector(direction, "viewpoint direction")
     a = as_unit_vector(axis, "hemisphere axis")
-    z = -u
     e_rho, _ = meridian_radius(a, u, reference)
-    x = e_rho - (e_rho @ z) * z
-    nx = float(np.linalg.norm(x))
-    if nx < RIM_TOL:  # on the rim: limit from inside the hemisphere
-        x = -a
-    else:
-        x /= nx
-    y = np.cross(z, x)
+    # On the rim e_ρ is along the optical axis: use the limit from inside, x = -a.
+    hint = -a if np.linalg.norm(e_rho - (e_rho @ u) * u) < RIM_TOL else e_rho
+    # look_at: z from the viewpoint to the centre, x = hint made perpendicular (Gram-Schmidt).
+    r = look_at(u, np.zeros(3), hint)
+    # One more Gram-Schmidt pass keeps R orthonormal to ~1e-16 near the rim.
+    z = r[:, 2]
+    y = np.cross(z, r[:, 0])
     y /= np.linalg.norm(y)
-    x = np.cross(y, z)  # re-orthogonalise against rounding
-    return np.stack([x, y, z], axis=1)
+    return np.stack([np.cross(y, z), y, z], axis=1)
 
 
 def viewpoint_on_hemisphere(centre: ArrayLike, direction: ArrayLike, *, kind: ViewpointKind,
