@@ -14,6 +14,7 @@ from typing import Literal, TypeVar, cast
 Species = Literal["perilla", "tomato", "rapeseed"]
 SkyModel = Literal["isotropic", "brightening"]
 Planner = Literal["rrtconnect", "rrt"]
+OrderingMetric = Literal["wrapped", "unwrapped"]
 
 SCHEMA_VERSION = 1
 _T = TypeVar("_T")
@@ -74,7 +75,7 @@ class ArmConfig:
                                      "the 'home' keyframe [rad]",
                                      length=6)
     collision_margin_m: float = _f(0.005, "extra clearance added to collision capsules [m]",
-                                   min=0.0, max=0.05)
+                                   min=0.0, max=0.02)
 
 
 @dataclass(frozen=True)
@@ -180,6 +181,15 @@ class AcquisitionConfig:
     planner_time_s: float = _f(1.0, "planning time limit per path [s]",
                                gt=0.0)
     hpso_iterations: int = _f(300, "HPSO iterations", min=1)
+    hpso_particles: int = _f(48, "HPSO swarm size", min=2)
+    ordering_metric: OrderingMetric = _f("wrapped", "joint distance of eq. (1): 'wrapped' takes "
+                                         "J mod 2π as the seed writes, 'unwrapped' what the "
+                                         "arm travels")
+    fusion_voxel_m: float = _f(0.002, "voxel edge of the fused cloud [m]", gt=0.0)
+    icp_max_correspondence_m: float = _f(0.01, "ICP max correspondence distance [m]", gt=0.0)
+    icp_min_fitness: float = _f(0.3, "ICP refinement is refused below this fitness", min=0.0,
+                                max=1.0)
+    occupancy_inflation_m: float = _f(0.01, "occupancy-map inflation radius [m]", min=0.0)
     occupancy_voxel_m: float = _f(0.02, "occupancy-map voxel edge [m]",
                                   gt=0.0)
 

@@ -136,6 +136,17 @@ def _add_plant(spec: mujoco.MjSpec, plant: Plant, world_T_plant: Pose) -> None:
         g.rgba = (0.2, 0.8, 0.2, 0.3)
 
 
+def _preview_sun_direction(scenario: Scenario) -> NDArray[np.float64]:
+    """Unit vector toward the scenario's sun, so preview shadows fall where the sensors' do."""
+    from twin.errors import RenderError
+    from twin.light.sun import sun_direction_world
+
+    try:
+        return np.asarray(sun_direction_world(scenario.light), dtype=np.float64)
+    except RenderError:  # a night scenario still gets a lit preview
+        return np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0])
+
+
 def _material_of(name: str) -> str:
     if name == names.PLANT_SURFACE_GEOM:
         return "leaf"
@@ -183,7 +194,8 @@ def build_scene(scenario: Scenario) -> Scene:
     mount = spec.site(names.UGV_PREFIX + "arm_mount")
 
     ur5_spec = build_ur5(scenario.arm)
-    add_sensor_head(ur5_spec, scenario.sensors.ms)
+    add_sensor_head(ur5_spec, scenario.sensors.ms,
+                    collision_margin_m=scenario.arm.collision_margin_m)
     spec.attach(ur5_spec, prefix=names.ARM_PREFIX, site=mount)
 
     plant = generate_plant(scenario.plant, scenario.seed)
@@ -197,7 +209,10 @@ def build_scene(scenario: Scenario) -> Scene:
     light = spec.worldbody.add_light()
     light.name = "preview_sun"
     light.pos = (0.0, 0.0, 3.0)
-    light.dir = (0.3, 0.2, -1.0)
+    light.dir = tuple(-_preview_sun_direction(scenario))
+    spec.visual.quality.shadowsize = 8192
+    spec.visual.headlight.ambient = (0.25, 0.25, 0.25)
+    spec.visual.headlight.diffuse = (0.35, 0.35, 0.35)
     light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
     light.castshadow = True
 

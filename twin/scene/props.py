@@ -87,7 +87,7 @@ def _geom(body: mujoco.MjsBody, name: str, gtype: int, size: tuple[float, ...],
             col.quat = quat
 
 
-def add_ground(spec: mujoco.MjSpec, half_size_m: float = 3.0) -> None:
+def add_ground(spec: mujoco.MjSpec, half_size_m: float = 2.0) -> None:
     """A finite ground plane at z = 0 (finite so the ray caster can tessellate it)."""
     import mujoco
 

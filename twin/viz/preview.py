@@ -32,10 +32,10 @@ class PreviewView:
 
 
 PLANT_VIEWS = (
-    PreviewView("front", 180.0, -8.0, 0.75),
-    PreviewView("side", 90.0, -8.0, 0.75),
-    PreviewView("oblique", 135.0, -35.0, 0.75),
-    PreviewView("top", 180.0, -89.0, 0.7),
+    PreviewView("front", 180.0, -8.0, 0.55),
+    PreviewView("side", 90.0, -8.0, 0.55),
+    PreviewView("oblique", 135.0, -35.0, 0.6),
+    PreviewView("top", 180.0, -89.0, 0.55),
 )
 
 

@@ -1,0 +1,88 @@
+"""The simulated arm: joint-speed-limited motion on the sim clock, camera poses, collisions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from algorithms.kinematics.ur_dh import fk
+from twin.config import Scenario, from_dict
+from twin.errors import KinematicsError
+from twin.robot.sensor_head import TCP_T_RGBD
+from twin.scene import build_scene, names
+from twin.sim.arm import SimArm, time_parametrize
+from twin.sim.clock import SimClock
+from twin.sim.collision import CollisionQuery
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return build_scene(from_dict(Scenario, {"schema_version": 1, "seed": 1}))
+
+
+@pytest.fixture()
+def arm(scene) -> SimArm:
+    data = scene.make_data()
+    return SimArm(scene, data, SimClock(), CollisionQuery(scene))
+
+
+def test_time_parametrization_moves_the_slowest_joint_at_the_limit() -> None:
+    w = np.array([[0, 0, 0, 0, 0, 0], [1.55, 0.5, 0, 0, 0, 0], [1.55, 0.5, -3.1, 0, 0, 0.2]])
+    traj = time_parametrize(w, 1.55)
+    np.testing.assert_allclose(traj.times_s, [0.0, 1.0, 3.0])
+
+
+def test_move_advances_the_clock_by_the_motion_duration(arm: SimArm) -> None:
+    q0 = arm.q
+    target = q0 + np.array([0.31, -0.155, 0.0, 0.0, 0.0, 0.62])
+    result = arm.move_to(target)
+    assert result.duration_s == pytest.approx(0.62 / 1.55)
+    assert arm.clock.now_s() == pytest.approx(0.4)
+    np.testing.assert_allclose(arm.q, target)
+    assert not result.clipped and result.max_joint_speed_rad_s == 1.55
+
+
+def test_speed_above_the_limit_is_clipped_and_reported(arm: SimArm) -> None:
+    result = arm.move_to(arm.q + 0.3, max_joint_speed=10.0)
+    assert result.clipped and result.max_joint_speed_rad_s == pytest.approx(1.55)
+    assert result.duration_s == pytest.approx(0.3 / 1.55)
+
+
+def test_slower_speed_takes_longer(arm: SimArm) -> None:
+    result = arm.move_to(arm.q + 0.2, max_joint_speed=0.5)
+    assert result.duration_s == pytest.approx(0.4)
+
+
+def test_out_of_limit_target_is_refused_and_nothing_moves(arm: SimArm) -> None:
+    q0 = arm.q
+    bad = q0.copy()
+    bad[2] = 4.0  # elbow limit is ±π
+    with pytest.raises(KinematicsError, match="elbow"):
+        arm.move_to(bad)
+    np.testing.assert_array_equal(arm.q, q0)
+    assert arm.clock.now_s() == 0.0
+
+
+def test_camera_pose_follows_the_arm(arm: SimArm) -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = arm.q + rng.uniform(-0.3, 0.3, 6)
+        arm.teleport(q)
+        base_T_tcp = arm.tcp_pose().matrix
+        np.testing.assert_allclose(base_T_tcp, fk(q), atol=1e-9)
+        np.testing.assert_allclose(arm.site_pose(names.RGBD_SITE).matrix,
+                                   base_T_tcp @ TCP_T_RGBD, atol=1e-9)
+
+
+def test_collision_query_true_and_false_cases(scene) -> None:
+    cq = CollisionQuery(scene)
+    home = np.asarray(scene.scenario.arm.home_rad)
+    assert not cq.in_collision(home), cq.contacts(home)
+    # upper arm pointing straight down through the deck
+    down = np.array([0.0, np.pi / 2, 0.0, -np.pi / 2, -np.pi / 2, 0.0])
+    assert cq.in_collision(down)
+    # forearm folded back into the upper arm
+    folded = home.copy()
+    folded[2] = 3.1
+    assert cq.in_collision(folded)
+    assert cq.in_collision(home + np.array([0, 0, 0, 0, 0, 7.0]))  # beyond the joint limit
