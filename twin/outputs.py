@@ -91,9 +91,7 @@ def write_png(path: Path, image: NDArray) -> None:
     from PIL import Image
 
     a = np.ascontiguousarray(image)
-    if a.dtype == np.uint16 and a.ndim == 2:
-        Image.fromarray(a).save(path, format="PNG")
-    elif a.dtype == np.uint8 and a.ndim in (2, 3):
+    if (a.dtype == np.uint16 and a.ndim == 2) or (a.dtype == np.uint8 and a.ndim in (2, 3)):
         Image.fromarray(a).save(path, format="PNG")
     else:
         raise TwinError(f"cannot write a PNG from {a.dtype} array of shape {a.shape}")

@@ -182,9 +182,10 @@ class AcquisitionConfig:
                                gt=0.0)
     hpso_iterations: int = _f(300, "HPSO iterations", min=1)
     hpso_particles: int = _f(48, "HPSO swarm size", min=2)
-    ordering_metric: OrderingMetric = _f("wrapped", "joint distance of eq. (1): 'wrapped' takes "
-                                         "J mod 2π as the seed writes, 'unwrapped' what the "
-                                         "arm travels")
+    ordering_metric: OrderingMetric = _f("unwrapped", "joint distance of eq. (1): 'unwrapped' "
+                                         "is what the arm travels; 'wrapped' takes J mod 2π "
+                                         "literally as the seed writes it, which misjudges "
+                                         "moves across 0 and ±π on a ±2π arm")
     fusion_voxel_m: float = _f(0.002, "voxel edge of the fused cloud [m]", gt=0.0)
     icp_max_correspondence_m: float = _f(0.01, "ICP max correspondence distance [m]", gt=0.0)
     icp_min_fitness: float = _f(0.3, "ICP refinement is refused below this fitness", min=0.0,

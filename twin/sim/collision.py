@@ -68,6 +68,47 @@ class CollisionQuery:
                 return True
         return False
 
+    def arm_spheres(self, q: NDArray, spacing_m: float = 0.02
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Spheres covering the arm's collision geoms at ``q``: centres (N, 3) and radii (N,)
+        [m], in the arm's *base* frame (where the occupancy map lives).
+
+        Capsules and cylinders become spheres of their radius along the axis every
+        ``spacing_m``; boxes become spheres of their half-diagonal in the box's cross-section
+        along the longest axis. Conservative: the union covers each geom.
+        """
+        mj = self._mj
+        self._data.qpos[self.scene.arm_qpos_adr] = np.asarray(q, dtype=np.float64)
+        mj.mj_kinematics(self.scene.model, self._data)
+        m, d = self.scene.model, self._data
+        centres, radii = [], []
+        for g in self.scene.arm_collision_geoms:
+            pos, rot, size = d.geom_xpos[g], d.geom_xmat[g].reshape(3, 3), m.geom_size[g]
+            gtype = m.geom_type[g]
+            if gtype in (mj.mjtGeom.mjGEOM_CAPSULE, mj.mjtGeom.mjGEOM_CYLINDER):
+                r, half = size[0], size[1]
+                axis = rot[:, 2]
+                # cylinders: spheres of radius √(r²+(s/2)²) so the flat ends are covered too
+                rad = r if gtype == mj.mjtGeom.mjGEOM_CAPSULE else float(np.hypot(r, spacing_m))
+            elif gtype == mj.mjtGeom.mjGEOM_BOX:
+                k = int(np.argmax(size[:3]))
+                axis = rot[:, k]
+                half = size[k]
+                others = [size[i] for i in range(3) if i != k]
+                rad = float(np.hypot(*others))
+                rad = float(np.hypot(rad, spacing_m / 2))
+            else:  # spheres and anything else: its bounding sphere
+                centres.append(pos.copy())
+                radii.append(float(m.geom_rbound[g]))
+                continue
+            n = max(2, int(np.ceil(2 * half / spacing_m)) + 1)
+            for t in np.linspace(-half, half, n):
+                centres.append(pos + t * axis)
+                radii.append(rad)
+        world = np.asarray(centres)
+        base = self.scene.world_T_base.inverse().apply(world)
+        return base, np.asarray(radii)
+
     def path_collisions(self, waypoints: NDArray, resolution_rad: float = 0.001,
                         include_plant: bool = True) -> int:
         """Number of colliding samples along a piecewise-linear joint path.

@@ -1,0 +1,109 @@
+"""Arm planning in the twin: viewpoint IK, what the planner may know, collision-free paths.
+
+The planner's world is what a real robot would know (seed section 2.1.3): the arm itself, the
+known static geometry (UGV, ground, pot, stands, references) from the MuJoCo model, and an
+occupancy map built only from what the cameras have observed so far — never the plant's
+ground truth. The twin's referee (:meth:`SimArm.follow`) checks executed paths against
+everything, plant included, and counts collisions.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from algorithms.kinematics.ur_ik import ik_all
+from algorithms.motion import JointSpacePlanner, OccupancyMap, PlanningFailure
+from twin.errors import PlanningError
+from twin.robot.sensor_head import TCP_T_RGBD
+from twin.sim.collision import CollisionQuery
+
+if TYPE_CHECKING:
+    from twin.config import AcquisitionConfig
+    from twin.scene import Scene
+
+RGBD_T_TCP = np.linalg.inv(TCP_T_RGBD)
+MOTION_CHECK_STEP_RAD = 0.005
+"""Joint-space distance between the states the planner checks along a motion [rad]."""
+
+
+class PlanningWorld:
+    """The validity function the planner uses: static geometry + observed occupancy."""
+
+    def __init__(self, scene: Scene, occupancy: OccupancyMap | None = None,
+                 sphere_spacing_m: float = 0.03) -> None:
+        self.scene = scene
+        self.collision = CollisionQuery(scene)
+        self.occupancy = occupancy
+        self.sphere_spacing_m = sphere_spacing_m
+        self.checks = 0
+
+    def is_valid(self, q: NDArray) -> bool:
+        """True when ``q`` is inside the limits, free of self/static collision and clear of
+        every observed occupied voxel."""
+        self.checks += 1
+        if self.collision.in_collision(q, include_plant=False):
+            return False
+        if self.occupancy is None or self.occupancy.n_occupied == 0:
+            return True
+        centres, radii = self.collision.arm_spheres(q, self.sphere_spacing_m)
+        return not self.occupancy.any_collision(centres, radii)
+
+
+@dataclass(frozen=True)
+class ViewpointIK:
+    """The collision-free IK configurations of one camera pose (rows, [rad]); may be empty."""
+
+    base_T_cam: NDArray[np.float64]
+    configurations: NDArray[np.float64]
+    reason: str = ""
+
+    @property
+    def reachable(self) -> bool:
+        return len(self.configurations) > 0
+
+
+def viewpoint_ik(world: PlanningWorld, base_T_cam: NDArray) -> ViewpointIK:
+    """All IK solutions placing the RGB-D camera at ``base_T_cam`` (eq. (2) inverted:
+    ``base_T_tcp = base_T_cam @ cam_T_tcp``) that the planner's world deems valid."""
+    base_T_tcp = np.asarray(base_T_cam, dtype=np.float64) @ RGBD_T_TCP
+    sols = ik_all(base_T_tcp, limits=world.scene.joint_limits_rad)
+    if len(sols) == 0:
+        return ViewpointIK(np.asarray(base_T_cam), sols, "out of the arm's reach")
+    ok = np.array([world.is_valid(q) for q in sols], dtype=bool)
+    if not ok.any():
+        return ViewpointIK(np.asarray(base_T_cam), sols[:0],
+                           f"all {len(sols)} IK solutions collide with known geometry")
+    return ViewpointIK(np.asarray(base_T_cam), sols[ok])
+
+
+def make_planner(world: PlanningWorld, cfg: AcquisitionConfig) -> JointSpacePlanner:
+    """An OMPL planner over the arm's joint box checking motions every
+    :data:`MOTION_CHECK_STEP_RAD`."""
+    lim = world.scene.joint_limits_rad
+    extent = float(np.linalg.norm(lim[:, 1] - lim[:, 0]))
+    return JointSpacePlanner(world.is_valid, lim[:, 0], lim[:, 1], planner=cfg.planner,
+                             motion_check_resolution=MOTION_CHECK_STEP_RAD / extent)
+
+
+@dataclass(frozen=True)
+class PathPlan:
+    waypoints: NDArray[np.float64]
+    planning_time_s: float
+    planner: str
+
+
+def plan_path(planner: JointSpacePlanner, start: NDArray, goal: NDArray,
+              cfg: AcquisitionConfig) -> PathPlan:
+    """A collision-free joint path or :class:`PlanningError` (time-out, invalid endpoints)."""
+    t0 = time.perf_counter()
+    try:
+        result = planner.plan(start, goal, time_limit_s=cfg.planner_time_s,
+                              simplify_time_s=min(0.2, cfg.planner_time_s))
+    except PlanningFailure as exc:
+        raise PlanningError(f"path planning failed ({exc.reason}): {exc}") from exc
+    return PathPlan(np.asarray(result.waypoints), time.perf_counter() - t0, result.planner)

@@ -1,0 +1,122 @@
+"""Order a batch of viewpoints, plan the path between them, and drive the arm along it.
+
+One batch is what the seed calls a step (FVPs, VVPs, AVPs, or the reference views): sort the
+viewpoints by HPSO on eq. (1) over their IK configurations (section 2.1.3), then plan each leg
+with RRT(-Connect) and execute it at the joint-speed limit, capturing at every viewpoint.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from algorithms.motion import JointSpacePlanner
+from algorithms.ordering import (
+    OrderingProblem,
+    OrderingResult,
+    nearest_neighbour,
+    order_by_hpso,
+    two_opt,
+    unsorted,
+)
+from twin.errors import PlanningError
+from twin.pipeline.planning import plan_path
+from twin.types import JointTrajectory
+
+if TYPE_CHECKING:
+    from twin.config import AcquisitionConfig
+    from twin.sim.arm import SimArm
+
+OrderingMethod = Literal["hpso", "unsorted", "nearest", "2opt"]
+MAX_CANDIDATES = 8
+
+
+def order_viewpoints(candidates: Sequence[NDArray], start_q: NDArray, cfg: AcquisitionConfig,
+                     rng: np.random.Generator, method: OrderingMethod = "hpso"
+                     ) -> OrderingResult:
+    """Order viewpoints (each with 1..8 IK configurations (K_i, 6) [rad]) from ``start_q``."""
+    if not candidates:
+        raise PlanningError("no reachable viewpoints to order")
+    cands = [np.asarray(c, dtype=np.float64)[:MAX_CANDIDATES] for c in candidates]
+    problem = OrderingProblem.build(cands, start=start_q, metric=cfg.ordering_metric)
+    if method == "hpso":
+        return order_by_hpso(problem, rng=rng, iterations=cfg.hpso_iterations,
+                             n_particles=cfg.hpso_particles)
+    if method == "unsorted":
+        return unsorted(problem)
+    if method == "nearest":
+        return nearest_neighbour(problem)
+    if method == "2opt":
+        return two_opt(problem)
+    raise PlanningError(f"ordering method {method!r} is unknown; allowed: hpso, unsorted, "
+                        "nearest, 2opt")
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One executed leg of a tour, to viewpoint ``viewpoint`` (index into the batch)."""
+
+    viewpoint: int
+    waypoints: NDArray[np.float64]
+    planning_time_s: float
+    execution_time_s: float
+    joint_path_rad: float
+    collided: bool
+    planner: str
+
+
+@dataclass
+class TourResult:
+    ordering: OrderingResult
+    legs: list[Leg] = field(default_factory=list)
+    skipped: list[tuple[int, str]] = field(default_factory=list)
+
+    @property
+    def execution_time_s(self) -> float:
+        return float(sum(leg.execution_time_s for leg in self.legs))
+
+    @property
+    def planning_time_s(self) -> float:
+        return float(sum(leg.planning_time_s for leg in self.legs))
+
+    @property
+    def joint_path_rad(self) -> float:
+        return float(sum(leg.joint_path_rad for leg in self.legs))
+
+    @property
+    def collisions(self) -> int:
+        return int(sum(leg.collided for leg in self.legs))
+
+
+def execute_tour(arm: SimArm, planner: JointSpacePlanner, ordering: OrderingResult,
+                 cfg: AcquisitionConfig,
+                 on_arrival: Callable[[int], None] | None = None,
+                 progress: Callable[[int], None] | None = None) -> TourResult:
+    """Plan and drive each leg of ``ordering``; call ``on_arrival(viewpoint)`` at each stop.
+
+    A leg whose planning fails is skipped and reported; the tour continues from where the
+    arm is. ``on_arrival`` may change what the planner knows (a new scan in the occupancy
+    map): each leg is planned just before it is driven, on the latest map.
+    """
+    tour = TourResult(ordering)
+    for viewpoint, q_goal in zip(ordering.order, ordering.configurations, strict=True):
+        try:
+            plan = plan_path(planner, arm.q, q_goal, cfg)
+        except PlanningError as exc:
+            tour.skipped.append((int(viewpoint), str(exc)))
+            if progress is not None:
+                progress(1)
+            continue
+        result = arm.follow(JointTrajectory(plan.waypoints, np.zeros(len(plan.waypoints))))
+        tour.legs.append(Leg(int(viewpoint), result.trajectory.waypoints,
+                             plan.planning_time_s, result.duration_s,
+                             result.trajectory.path_length_rad, result.collided, plan.planner))
+        if on_arrival is not None:
+            on_arrival(int(viewpoint))
+        if progress is not None:
+            progress(1)
+    return tour
