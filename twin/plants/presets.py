@@ -16,6 +16,7 @@ PROSPECT-D values are in the usual ranges for green herbaceous leaves (Féret et
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
+from typing import Literal
 
 import numpy as np
 
@@ -105,7 +106,7 @@ class BladePreset:
 class StemPreset:
     """Stem cross-section and radius [m] at the base and the top; lean σ [rad] of its axis."""
 
-    profile: str  # "circle" or "square"
+    profile: Literal["circle", "square"]
     radius_base_m: float
     radius_top_m: float
     lean_rad: float = 0.03
@@ -177,7 +178,7 @@ TOMATO = SpeciesPreset(
     blade=BladePreset(
         shape=LaminaShape("ovate", base_exponent=0.5, tip_exponent=0.9, acumen=0.35, teeth=6,
                           tooth_depth=0.08, teeth_span=(0.3, 0.9), tooth_jitter=0.4,
-                          asymmetry=0.12),
+                          asymmetry=0.12, cols_per_resolution=0.45),
         aspect=Range(1.6, 2.1), droop_deg=Range(25.0, 45.0), fold_deg=45.0,
         margin_roll_deg=-90.0, curl_deg=40.0, roll_deg=10.0),
     petiole_ratio=Range(0.6, 0.8),  # petiole to the first leaflet pair / terminal leaflet

@@ -6,10 +6,13 @@ irregular teeth) on short petioles, spreading almost horizontally. The upper thi
 one leaf) are narrow lanceolate, subsessile leaves higher on a short stem, erect at insertion
 and arching (seed paper, §4.1: "the upper leaves are narrow and flexible, and the lower leaves
 are wide and flat"). Phyllotaxis is spiral at the golden angle. ``leaf_length_m`` is the
-lamina length of the largest lower leaf.
+lamina length of the largest leaf. The first rosette leaves have one pair of lateral lobes,
+later ones two or three.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
@@ -62,10 +65,13 @@ def build_rapeseed(params: PlantParams, streams: Streams) -> Architecture:
                     + np.radians(AZIMUTH_JITTER_DEG) * rng.standard_normal())
         if k < n_low:
             length = params.leaf_length_m * float(size_low[k])
+            # the first leaves are less divided than the later ones
+            lobes = 1 + int(x_low[k] >= 0.3) + int(x_low[k] >= 0.6 and rng.random() < 0.6)
             insertion = (params.leaf_angle_deg * (1.0 - 0.1 * x_low[k])
                          + 3.0 * rng.standard_normal())
             leaf = simple_leaf(
-                params, preset.blade, length_m=length, azimuth_rad=psi, insertion_deg=insertion,
+                params, preset.blade, shape=replace(preset.blade.shape, lobes=lobes),
+                length_m=length, azimuth_rad=psi, insertion_deg=insertion,
                 petiole_length_m=length * preset.petiole_ratio.draw(rng),
                 petiole_bend_rad=np.radians(12.0), blade_kink_rad=np.radians(8.0),
                 stem_radius_m=stem_radius(preset.stem, 0.0), rng=rng, form="lyrate")
