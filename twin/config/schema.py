@@ -33,21 +33,22 @@ class PlantConfig:
     position_m: tuple[float, ...] = _f((0.72, 0.0), "pot centre on the ground (x, y) [m], world",
                                        length=2)
     yaw_deg: float = _f(0.0, "rotation of the plant about its stem [deg]")
-    leaf_count: int | None = _f(None, "number of leaves (compound leaves for tomato)",
-                                min=1, max=40)
-    leaf_length_m: float | None = _f(None, "typical lamina length [m]", gt=0.0,
-                                     max=0.5)
-    height_m: float | None = _f(None, "stem height above the soil [m]", gt=0.0,
-                                max=1.0)
+    leaf_count: int | None = _f(None, "number of leaves (compound leaves for tomato; "
+                                "perilla: even, opposite pairs)", min=1, max=40)
+    leaf_length_m: float | None = _f(None, "lamina length of the largest leaf (tomato: its "
+                                     "terminal leaflet) [m]", gt=0.0, max=0.5)
+    height_m: float | None = _f(None, "plant height: top of the highest organ above the soil "
+                                "[m]", gt=0.0, max=1.0)
     curl: float | None = _f(None, "leaf curl/midrib fold strength, 0 flat .. 1 strong",
                             min=0.0, max=1.0)
-    leaf_angle_deg: float | None = _f(None, "petiole/leaf insertion angle from vertical [deg]",
+    leaf_angle_deg: float | None = _f(None, "petiole insertion angle from vertical of the "
+                                      "oldest leaves [deg]; younger leaves stand more erect",
                                       min=0.0, max=120.0)
     cab_young_ug_cm2: float | None = _f(None, "chlorophyll a+b of the youngest leaf [µg/cm²]",
                                         min=1.0, max=120.0)
     cab_old_ug_cm2: float | None = _f(None, "chlorophyll a+b of the oldest leaf [µg/cm²]",
                                       min=1.0, max=120.0)
-    mesh_resolution: int = _f(12, "lamina grid cells along the leaf length", min=4,
+    mesh_resolution: int = _f(12, "lamina mesh density; rows along a blade scale with it", min=4,
                               max=64)
 
 

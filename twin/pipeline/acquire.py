@@ -1,0 +1,291 @@
+"""The seed's adaptive data acquisition (section 2.1, Figure 3), run on any RobotBackend.
+
+Step 0: a long-distance starting view of the plant. Step 1: FVPs on the faces of the AABB of
+what was seen (:func:`algorithms.nbv.fixed_viewpoints`). Step 2: VVPs on the fronts of the
+leaves' PCA OBBs after region growing, then AVPs by Algorithm 1. Step 3 for every batch:
+HPSO ordering over the IK configurations (eq. (1)), RRT paths in a world made of the known
+static geometry and the occupancy of everything observed so far, execution at the
+joint-speed limit, and a capture (RGB-D + MS) at every viewpoint, fused into one cloud
+(eq. (2) + ICP + voxel fusion).
+
+Only sensed data drives the decisions. The robot knows where its pot is (the seed crops the
+plant with a pass-through filter around it); the plant's ground truth is used only to score
+(coverage eq. (5)) after the fact.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from algorithms.fusion.backproject import backproject_depth, cam_points_to_base
+from algorithms.fusion.registration import register_icp
+from algorithms.fusion.voxel import FusedCloud
+from algorithms.motion import OccupancyMap, seed_ompl
+from algorithms.nbv import (
+    Viewpoint,
+    avps_from_vvps,
+    fixed_viewpoints,
+    region_growing,
+    starting_view,
+    vertical_viewpoints,
+)
+from twin.errors import PlanningError
+from twin.pipeline.planning import PlanningWorld, ViewpointIK, make_planner, viewpoint_ik
+from twin.pipeline.tour import TourResult, execute_tour, order_viewpoints
+from twin.robot.sensor_head import TCP_T_RGBD, rgbd_T_ms
+
+if TYPE_CHECKING:
+    from twin.sim.backend import SimBackend
+    from twin.types import RGBDFrame, SpectralFrame
+
+STEPS = ("fvp", "vvp", "avp")
+ROI_RADIUS_M = 0.22
+"""Horizontal radius of the pass-through filter around the pot axis [m]."""
+ROI_HEIGHT_M = 0.60
+SOIL_CLEARANCE_M = 0.006
+"""Points less than this above the soil surface are soil, not plant [m]."""
+OCCUPANCY_STRIDE = 4
+"""Every n-th depth pixel (in both directions) goes into the occupancy map."""
+MS_DEPTH_TOLERANCE_M = 0.01
+
+
+@dataclass
+class Capture:
+    """One capture: where it was taken and what plant points it added (base frame)."""
+
+    step: str
+    viewpoint: Viewpoint
+    base_T_cam: NDArray[np.float64]
+    plant_points: NDArray[np.float64]
+    ms_seen: NDArray[np.bool_]
+    icp_accepted: bool
+    icp_correction_m: float
+    time_s: float
+
+
+@dataclass
+class StepReport:
+    step: str
+    viewpoints: list[Viewpoint] = field(default_factory=list)
+    unreachable: list[tuple[Viewpoint, str]] = field(default_factory=list)
+    inference_s: float = 0.0
+    ordering_s: float = 0.0
+    tour: TourResult | None = None
+    skipped_parts: list[str] = field(default_factory=list)
+
+    @property
+    def planning_s(self) -> float:
+        return self.ordering_s + (self.tour.planning_time_s if self.tour else 0.0)
+
+    @property
+    def execution_s(self) -> float:
+        return self.tour.execution_time_s if self.tour else 0.0
+
+
+@dataclass
+class AcquisitionResult:
+    captures: list[Capture]
+    steps: dict[str, StepReport]
+    fused: FusedCloud
+    start: StepReport
+
+
+class Acquisition:
+    """State of one acquisition run: the backend, what is known, what was captured."""
+
+    def __init__(self, backend: SimBackend, progress: Callable[[str], None] | None = None
+                 ) -> None:
+        self.backend = backend
+        self.scene = backend.scene
+        self.cfg = backend.scene.scenario.acquisition
+        self.rng = np.random.default_rng(backend.scene.scenario.seed)
+        seed_ompl(backend.scene.scenario.seed)
+        self.occupancy = OccupancyMap(self.cfg.occupancy_voxel_m,
+                                      inflation_radius_m=self.cfg.occupancy_inflation_m)
+        self.world = PlanningWorld(self.scene, self.occupancy)
+        self.planner = make_planner(self.world, self.cfg)
+        self.fused = FusedCloud(self.cfg.fusion_voxel_m)
+        self.captures: list[Capture] = []
+        self._progress = progress or (lambda _msg: None)
+        base_T_world = self.scene.world_T_base.inverse()
+        self.pot_axis_base = base_T_world.apply(
+            self.scene.world_T_plant.translation[None, :])[0]
+        self.ms_T = rgbd_T_ms(np.asarray(self.scene.scenario.sensors.ms.cam_T_ms_translation_m))
+
+    # ------------------------------------------------------------------ sensing
+    def _plant_mask(self, base_points: NDArray) -> NDArray[np.bool_]:
+        """The pass-through filter: a cylinder above the soil around the pot axis."""
+        d = base_points - self.pot_axis_base
+        radial = np.hypot(d[:, 0], d[:, 1])
+        return (radial < ROI_RADIUS_M) & (d[:, 2] > SOIL_CLEARANCE_M) & (d[:, 2] < ROI_HEIGHT_M)
+
+    def _ms_visibility(self, cam_points: NDArray, plant: NDArray[np.bool_],
+                       ms: SpectralFrame) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+        """Which plant points the MS camera sees, and their dark-subtracted DN (N, 25).
+
+        Points are projected into the MS camera (its extrinsic beside the RGB-D camera); a
+        z-buffer of all the frame's points at MS resolution rejects points hidden from the MS
+        camera's slightly different viewpoint.
+        """
+        intr = ms.intrinsics
+        ms_T_rgbd = np.linalg.inv(self.ms_T)
+        p = cam_points @ ms_T_rgbd[:3, :3].T + ms_T_rgbd[:3, 3]
+        z = p[:, 2]
+        front = z > 1e-3
+        uv = np.full((len(p), 2), -1.0)
+        uv[front] = intr.project(p[front])
+        u = np.floor(uv[:, 0]).astype(np.int64)
+        v = np.floor(uv[:, 1]).astype(np.int64)
+        inside = front & (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height)
+        zbuf = np.full(intr.width * intr.height, np.inf)
+        flat = v[inside] * intr.width + u[inside]
+        np.minimum.at(zbuf, flat, z[inside])
+        seen = np.zeros(len(p), dtype=bool)
+        seen[inside] = z[inside] <= zbuf[flat] + MS_DEPTH_TOLERANCE_M
+        seen &= plant
+        dn = np.full((len(p), ms.dn.shape[0]), np.nan)
+        idx = np.flatnonzero(seen)
+        signal = ms.dn.astype(np.float64) - ms.dark_dn.astype(np.float64)
+        dn[idx] = signal[:, v[idx], u[idx]].T
+        return seen, dn
+
+    def capture(self, step: str, viewpoint: Viewpoint) -> Capture:
+        """Capture RGB-D + MS here, fuse the plant points, update the occupancy map."""
+        t0 = time.perf_counter()
+        rgbd: RGBDFrame = self.backend.rgbd.capture()
+        ms: SpectralFrame = self.backend.ms.capture()
+        bp = backproject_depth(rgbd.depth_mm, rgbd.intrinsics,
+                               attributes={"rgb": rgbd.rgb.astype(np.float64)})
+        base_T_tcp = self.backend.arm.tcp_pose().matrix
+        base_T_cam = base_T_tcp @ TCP_T_RGBD  # eq. (2)
+        base_points = cam_points_to_base(bp.points_m, base_T_tcp, TCP_T_RGBD)
+        plant = self._plant_mask(base_points)
+        icp_ok, shift = False, 0.0
+        if plant.sum() >= 50 and len(self.fused) >= 200:
+            icp = register_icp(bp.points_m[plant], self.fused.points_m, init_T=base_T_cam,
+                               max_correspondence_m=self.cfg.icp_max_correspondence_m,
+                               min_fitness=self.cfg.icp_min_fitness, voxel_m=0.004)
+            if icp.accepted:
+                icp_ok, shift = True, float(icp.max_point_shift_m)
+                base_T_cam = np.asarray(icp.transformation)
+                base_points = bp.points_m @ base_T_cam[:3, :3].T + base_T_cam[:3, 3]
+        seen, dn = self._ms_visibility(bp.points_m, plant, ms)
+        keep = np.flatnonzero(plant)
+        if keep.size:
+            self.fused.add_frame(base_points[keep],
+                                 attributes={"rgb": bp.attributes["rgb"][keep],
+                                             "ms_dn": dn[keep],
+                                             "ms_seen": seen[keep].astype(np.float64)})
+        sub = bp.pixels[:, 0] % OCCUPANCY_STRIDE == 0
+        sub &= bp.pixels[:, 1] % OCCUPANCY_STRIDE == 0
+        self.occupancy.integrate(base_points[sub], base_T_cam[:3, 3])
+        cap = Capture(step, viewpoint, base_T_cam, base_points[keep], seen[keep], icp_ok, shift,
+                      time.perf_counter() - t0)
+        self.captures.append(cap)
+        return cap
+
+    # ------------------------------------------------------------------ planning
+    def _reachable(self, report: StepReport, viewpoints: list[Viewpoint]
+                   ) -> tuple[list[Viewpoint], list[ViewpointIK]]:
+        ok_vp, ok_ik = [], []
+        for vp in viewpoints:
+            ik = viewpoint_ik(self.world, vp.pose)
+            if ik.reachable:
+                ok_vp.append(vp)
+                ok_ik.append(ik)
+            else:
+                report.unreachable.append((vp, ik.reason))
+        report.viewpoints = viewpoints
+        return ok_vp, ok_ik
+
+    def visit(self, report: StepReport, viewpoints: list[Viewpoint]) -> None:
+        """Order the reachable viewpoints by HPSO, plan, drive and capture at each."""
+        reachable, iks = self._reachable(report, viewpoints)
+        if not reachable:
+            return
+        t0 = time.perf_counter()
+        ordering = order_viewpoints([ik.configurations for ik in iks], self.backend.arm.q,
+                                    self.cfg, self.rng)
+        report.ordering_s = time.perf_counter() - t0
+
+        def arrived(i: int) -> None:
+            self.capture(report.step, reachable[i])
+
+        report.tour = execute_tour(self.backend.arm, self.planner, ordering, self.cfg,
+                                   on_arrival=arrived)
+
+    # ------------------------------------------------------------------ the seed's steps
+    def start_view(self) -> StepReport:
+        report = StepReport("start")
+        target = self.pot_axis_base + np.array([0.0, 0.0, 0.15])
+        toward_robot = -self.pot_axis_base[:2] / np.linalg.norm(self.pot_axis_base[:2])
+        direction = np.array([toward_robot[0], toward_robot[1], 1.2])
+        vp = starting_view(target, direction, self.cfg.start_distance_m)
+        self.visit(report, [vp])
+        if not self.captures:
+            reason = report.unreachable[0][1] if report.unreachable else "the path failed"
+            raise PlanningError(f"the starting view is not reachable: {reason}")
+        return report
+
+    def fixed_step(self) -> StepReport:
+        report = StepReport("fvp")
+        t0 = time.perf_counter()
+        vps = fixed_viewpoints(self._plant_cloud(), self.cfg.sight_distance_m)
+        report.inference_s = time.perf_counter() - t0
+        self.visit(report, vps)
+        return report
+
+    def _plant_cloud(self) -> NDArray[np.float64]:
+        if len(self.fused) < 50:
+            raise PlanningError(f"only {len(self.fused)} plant voxels observed so far; the "
+                                "plant is not in view (check the pot position and the views)")
+        return self.fused.points_m
+
+    def _leaf_parts(self) -> tuple[NDArray, NDArray[np.int64]]:
+        pts = self._plant_cloud()
+        labels = region_growing(pts, k=30, smoothness_deg=8.0, curvature_threshold=0.05,
+                                min_cluster_size=max(30, len(pts) // 200))
+        return pts, labels
+
+    def vertical_step(self) -> StepReport:
+        report = StepReport("vvp")
+        t0 = time.perf_counter()
+        pts, labels = self._leaf_parts()
+        vvps = vertical_viewpoints(pts, labels, self.cfg.sight_distance_m)
+        report.inference_s = time.perf_counter() - t0
+        self.visit(report, vvps)
+        return report
+
+    def adaptive_step(self) -> StepReport:
+        """Algorithm 1 on the cloud fused so far; its parts and their main directions are
+        the leaves and VVP directions of that cloud."""
+        report = StepReport("avp")
+        t0 = time.perf_counter()
+        pts, labels = self._leaf_parts()
+        vvps = vertical_viewpoints(pts, labels, self.cfg.sight_distance_m)
+        estimates = avps_from_vvps(pts, labels, vvps, rng=self.rng,
+                                   sight_distance_m=self.cfg.sight_distance_m)
+        report.inference_s = time.perf_counter() - t0
+        report.skipped_parts = [f"part {e.part_id}: {e.skipped}" for e in estimates
+                                if e.viewpoint is None]
+        self.visit(report, [e.viewpoint for e in estimates if e.viewpoint is not None])
+        return report
+
+    def run(self, steps: tuple[str, ...] = STEPS) -> AcquisitionResult:
+        unknown = [s for s in steps if s not in STEPS]
+        if unknown:
+            raise PlanningError(f"unknown view kind {unknown[0]!r}; allowed: fvp, vvp, avp")
+        self._progress("starting view")
+        start = self.start_view()
+        reports: dict[str, StepReport] = {}
+        run_step = {"fvp": self.fixed_step, "vvp": self.vertical_step, "avp": self.adaptive_step}
+        for step in steps:
+            self._progress(step)
+            reports[step] = run_step[step]()
+        return AcquisitionResult(self.captures, reports, self.fused, start)

@@ -1,0 +1,231 @@
+"""``twin acquire``: run the seed's adaptive acquisition and score it against ground truth.
+
+Writes ``fused.ply`` (the fused plant cloud with RGB and 25-band DN), ``viewpoints.json``
+(every viewpoint with its kind, pose, reachability and reason), ``paths.json`` (every executed
+joint path), ``coverage.png`` (like the seed's Figure 8), ``acquire.rrd`` and a flat
+``metrics.json`` with the seed's Table 1 timings and the coverage of eq. (5).
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from algorithms.metrics.coverage import coverage
+from twin.config import load_scenario
+from twin.errors import ConfigError
+from twin.outputs import RunDir
+from twin.pipeline.acquire import STEPS, Acquisition, AcquisitionResult, Capture
+from twin.sim.backend import SimBackend
+
+GT_SPACING_M = 0.001
+"""Spacing of the ground-truth 'laser scanner' samples [m] (finer than the 2 mm voxel)."""
+
+
+def _parse_views(views: str | None, default: tuple[str, ...]) -> tuple[str, ...]:
+    if views is None:
+        return default
+    chosen = tuple(v.strip() for v in views.split(",") if v.strip())
+    bad = [v for v in chosen if v not in STEPS]
+    if bad or not chosen:
+        raise ConfigError(f"--views {views!r}: allowed a comma-separated subset of "
+                          f"{', '.join(STEPS)}")
+    return chosen
+
+
+def coverage_of(captures: list[Capture], gt_points: np.ndarray, voxel_m: float,
+                steps: set[str] | None = None, ms_only: bool = False) -> float:
+    """Coverage eq. (5) of the captures of ``steps`` (all if None), optionally MS-seen only."""
+    chosen = [c for c in captures if steps is None or c.step in steps or c.step == "start"]
+    pts = [c.plant_points[c.ms_seen] if ms_only else c.plant_points for c in chosen]
+    pts = [p for p in pts if len(p)]
+    if not pts:
+        return 0.0
+    return float(coverage(np.concatenate(pts), gt_points, voxel_m=voxel_m).coverage)
+
+
+def combination_coverage(result: AcquisitionResult, gt_points: np.ndarray, voxel_m: float
+                         ) -> dict[str, tuple[float, float]]:
+    """Coverage (RGB, RGB+MS) of every combination of the steps run (the seed's Figure 8).
+
+    Each combination counts the captures taken at those steps (plus the starting view,
+    which every run has); later steps were planned from the earlier ones' data, as in the
+    seed.
+    """
+    run = [s for s in STEPS if s in result.steps]
+    out: dict[str, tuple[float, float]] = {}
+    for r in range(1, len(run) + 1):
+        for combo in itertools.combinations(run, r):
+            key = "+".join(combo)
+            out[key] = (coverage_of(result.captures, gt_points, voxel_m, set(combo)),
+                        coverage_of(result.captures, gt_points, voxel_m, set(combo), True))
+    return out
+
+
+def _coverage_figure(path: Path, combos: dict[str, tuple[float, float]], title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [k.upper() for k in combos]
+    rgb = [v[0] for v in combos.values()]
+    rgbms = [v[1] for v in combos.values()]
+    x = np.arange(len(labels))
+    fig, ax = plt.subplots(figsize=(8, 4), dpi=120)
+    ax.bar(x - 0.2, rgb, 0.4, label="RGB point cloud", color="#4a7f3c")
+    ax.bar(x + 0.2, rgbms, 0.4, label="RGB+MS point cloud", color="#c98b2e")
+    for xi, (a, b) in zip(x, zip(rgb, rgbms, strict=True), strict=True):
+        ax.text(xi - 0.2, a + 0.01, f"{a:.2f}", ha="center", fontsize=7)
+        ax.text(xi + 0.2, b + 0.01, f"{b:.2f}", ha="center", fontsize=7)
+    ax.set_xticks(x, labels, rotation=20)
+    ax.set_ylim(0, 1.08)
+    ax.set_ylabel("coverage, eq. (5)")
+    ax.set_title(title)
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def run_acquire(scenario_path: str, out: str | Path, views: str | None = None
+                ) -> dict[str, object]:
+    t_start = time.perf_counter()
+    scenario = load_scenario(scenario_path)
+    steps = _parse_views(views, tuple(scenario.acquisition.views))
+    run = RunDir(out)
+    backend = SimBackend(scenario)
+    backend.connect()
+    bar = tqdm(total=len(steps) + 1, desc=f"acquire {scenario.name}", unit="step",
+               disable=None)
+
+    def progress(msg: str) -> None:
+        bar.set_postfix_str(msg)
+        if msg != "starting view":
+            bar.update(1)
+
+    try:
+        acq = Acquisition(backend, progress=progress)
+        result = acq.run(steps)
+        bar.update(1)
+    finally:
+        bar.close()
+        backend.close()
+
+    cfg = scenario.acquisition
+    scene = backend.scene
+    gt = scene.plant.sample_surface(GT_SPACING_M, np.random.default_rng(scenario.seed))
+    gt_base = scene.base_T_plant.apply(gt.points)
+    combos = {f"{v:g}": combination_coverage(result, gt_base, v)
+              for v in (cfg.coverage_voxel_m, 0.002)}
+    main = combos[f"{cfg.coverage_voxel_m:g}"]
+    all_key = "+".join(s for s in STEPS if s in steps)
+    _coverage_figure(run.file("coverage.png"), main,
+                     f"{scenario.name}: coverage at {cfg.coverage_voxel_m * 1000:g} mm voxels")
+    result.fused.write_ply(run.file("fused.ply"))
+    _write_viewpoints(run, result)
+    _write_recording(run, backend, result, gt_base)
+
+    legs = [leg for r in result.steps.values() if r.tour for leg in r.tour.legs]
+    if result.start.tour:
+        legs = result.start.tour.legs + legs
+    metrics: dict[str, object] = {
+        "scenario": scenario.name,
+        "views": ",".join(steps),
+        "coverage_rgb": main[all_key][0],
+        "coverage_rgbms": main[all_key][1],
+        "coverage_rgb_2mm": combos["0.002"][all_key][0],
+        "coverage_rgbms_2mm": combos["0.002"][all_key][1],
+        "coverage_voxel_m": cfg.coverage_voxel_m,
+        "n_views": len(result.captures),
+        "n_unreachable": sum(len(r.unreachable) for r in result.steps.values()),
+        "n_path_failures": sum(len(r.tour.skipped) for r in result.steps.values() if r.tour),
+        "joint_path_rad": float(sum(leg.joint_path_rad for leg in legs)),
+        "exec_time_s": float(sum(leg.execution_time_s for leg in legs)),
+        "sim_time_s": backend.clock.now_s(),
+        "planning_s": float(sum(r.planning_s for r in result.steps.values())),
+        "path_planning_max_s": float(max((leg.planning_time_s for leg in legs), default=0.0)),
+        "collisions": int(sum(leg.collided for leg in legs)),
+        "collision_samples_total": backend.arm.collisions_total,
+        "fused_voxels": len(result.fused),
+        "gt_points": len(gt_base),
+        "icp_accepted": sum(c.icp_accepted for c in result.captures),
+        "wall_time_s": time.perf_counter() - t_start,
+    }
+    for step in STEPS:
+        r = result.steps.get(step)
+        metrics[f"inference_{step}_s"] = r.inference_s if r else None
+        metrics[f"planning_{step}_s"] = r.planning_s if r else None
+        metrics[f"exec_time_{step}_s"] = r.execution_s if r else None
+        metrics[f"n_views_{step}"] = len(r.tour.legs) if r and r.tour else 0
+        metrics[f"n_unreachable_{step}"] = len(r.unreachable) if r else 0
+    for key, (rgb, rgbms) in main.items():
+        metrics[f"coverage_rgb_{key.replace('+', '_')}"] = rgb
+        metrics[f"coverage_rgbms_{key.replace('+', '_')}"] = rgbms
+    run.add_metrics(metrics)
+    return run.metrics
+
+
+def _write_viewpoints(run: RunDir, result: AcquisitionResult) -> None:
+    rows, paths = [], []
+    reports = [result.start, *result.steps.values()]
+    for r in reports:
+        visited = {leg.viewpoint for leg in r.tour.legs} if r.tour else set()
+        unreachable = {id(vp): why for vp, why in r.unreachable}
+        for i, vp in enumerate(r.viewpoints):
+            rows.append({"step": r.step, "index": i, "kind": vp.kind, "label": vp.label,
+                         "part_id": vp.part_id, "base_T_cam": vp.pose,
+                         "reachable": id(vp) not in unreachable,
+                         "reason": unreachable.get(id(vp), ""),
+                         "visited": i in visited})
+        if r.tour:
+            for leg in r.tour.legs:
+                paths.append({"step": r.step, "viewpoint": leg.viewpoint,
+                              "planner": leg.planner, "planning_time_s": leg.planning_time_s,
+                              "execution_time_s": leg.execution_time_s,
+                              "joint_path_rad": leg.joint_path_rad, "collided": leg.collided,
+                              "waypoints_rad": leg.waypoints})
+            for vp_index, why in r.tour.skipped:
+                paths.append({"step": r.step, "viewpoint": vp_index, "skipped": why})
+    run.write_json("viewpoints.json", rows)
+    run.write_json("paths.json", paths)
+
+
+def _write_recording(run: RunDir, backend: SimBackend, result: AcquisitionResult,
+                     gt_base: np.ndarray) -> None:
+    from algorithms.kinematics.ur_dh import fk_batch
+    from algorithms.motion import densify
+    from twin.types import Pose
+    from twin.viz.recording import Recording
+
+    rec = Recording(run.file("acquire.rrd"), app_id="phenotwin_acquire")
+    world_T_base = backend.scene.world_T_base
+    rec.frame("world/base", world_T_base, 0.1, static=True)
+    rec.points("world/base/gt_scan", gt_base, colors=(120, 120, 120), radius_m=0.0005,
+               static=True)
+    t = 0.0
+    reports = [result.start, *result.steps.values()]
+    colours = {"start": (200, 200, 200), "fvp": (220, 60, 60), "vvp": (60, 60, 220),
+               "avp": (230, 180, 40)}
+    for r in reports:
+        for vp in r.viewpoints:
+            rec.frame(f"world/base/viewpoints/{r.step}/{vp.label or id(vp)}", Pose(vp.pose),
+                      0.03, static=True)
+        if r.tour:
+            for k, leg in enumerate(r.tour.legs):
+                t += leg.execution_time_s
+                rec.set_time(t)
+                tcp = fk_batch(densify(leg.waypoints, 0.02))[:, :3, 3]
+                rec.line_strips(f"world/base/paths/{r.step}/{k}", [tcp])
+    for i, cap in enumerate(result.captures):
+        rec.set_time(float(i))
+        rec.points(f"world/base/captures/{i}", cap.plant_points, colors=colours[cap.step],
+                   radius_m=0.0008)
+    rec.points("world/base/fused", result.fused.points_m,
+               colors=np.clip(result.fused.attribute("rgb"), 0, 255).astype(np.uint8),
+               radius_m=0.001, static=True)
+    rec.close()
