@@ -1,0 +1,253 @@
+"""Reference-oriented NBV (seed §2.2, §3.1.2): the 15° viewpoint grid on the 0.5 m hemisphere,
+its reachability through the hand-eye transform, HPSO against exact/2-opt/unsorted on it, and
+executed tours timed on the sim clock."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from algorithms.kinematics.ur_dh import fk
+from algorithms.kinematics.ur_ik import ik_all
+from algorithms.motion import seed_ompl, set_ompl_log_level
+from twin.config import load_scenario
+from twin.errors import PlanningError
+from twin.outputs import read_png
+from twin.pipeline.planning import RGBD_T_TCP, PlanningWorld
+from twin.pipeline.reference_views import (
+    REFERENCE_ELEVATIONS_DEG,
+    SEED_REACHABLE_VIEWS,
+    hemisphere_centre_base,
+    plot_fitness_curves,
+    plot_reference_views,
+    reachable_reference_views,
+    reference_directions,
+    reference_viewpoints,
+    run_reference_experiment,
+)
+from twin.robot.sensor_head import TCP_T_RGBD
+from twin.scene import build_scene
+
+SPEED = 1.55
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def scene():
+    set_ompl_log_level("error")
+    seed_ompl(5)
+    return build_scene(load_scenario(str(REPO_ROOT / "scenarios" / "tomato.toml")))
+
+
+@pytest.fixture(scope="module")
+def cfg(scene):
+    return scene.scenario.acquisition
+
+
+@pytest.fixture(scope="module")
+def views(scene, cfg):
+    return reference_viewpoints(scene, cfg)
+
+
+@pytest.fixture(scope="module")
+def split(scene, views):
+    return reachable_reference_views(PlanningWorld(scene), views)
+
+
+def _world_direction(scene, vp) -> np.ndarray:
+    c = hemisphere_centre_base(scene)
+    u = (vp.position - c) / np.linalg.norm(vp.position - c)
+    return scene.world_T_base.rotation @ u
+
+
+def test_grid_is_every_15_degrees_on_five_rings_and_the_pole(scene, views) -> None:
+    assert len(views) == 5 * 24 + 1
+    got = set()
+    for vp in views:
+        u = _world_direction(scene, vp)
+        el = np.degrees(np.arcsin(np.clip(u[2], -1, 1)))
+        az = np.degrees(np.arctan2(u[1], u[0])) % 360.0 if el < 90 - 1e-6 else 0.0
+        assert abs(el / 15 - round(el / 15)) < 1e-7 and abs(az / 15 - round(az / 15) % 24) < 1e-7
+        got.add((round(el), round(az) % 360))
+        assert vp.label == f"ref el={round(el)} az={round(az) % 360}"
+    expected = {(el, az) for el in (15, 30, 45, 60, 75) for az in range(0, 360, 15)} | {(90, 0)}
+    assert got == expected
+    # world-frame centre, not base-frame
+    c_world = np.array(scene.scenario.layout.hemisphere_position_m)
+    np.testing.assert_allclose(scene.world_T_base.apply(hemisphere_centre_base(scene)[None])[0],
+                               c_world, atol=1e-12)
+
+
+def test_views_sit_at_the_sight_distance_and_look_at_the_centre(scene, cfg, views) -> None:
+    c = hemisphere_centre_base(scene)
+    for vp in views:
+        np.testing.assert_allclose(vp.target, c, atol=1e-12)
+        assert np.linalg.norm(vp.position - c) == pytest.approx(cfg.sight_distance_m, abs=1e-12)
+        np.testing.assert_allclose(vp.optical_axis, (c - vp.position) / cfg.sight_distance_m,
+                                   atol=1e-12)
+
+
+def test_orientation_follows_the_seed_rule(scene, views) -> None:
+    """x: the base-plane radius at the view's longitude, made perpendicular to z (pole: world
+    +x); y = z × x; a proper rotation."""
+    base_R_world = scene.world_T_base.inverse().rotation
+    for vp in views:
+        r = vp.pose[:3, :3]
+        np.testing.assert_allclose(r.T @ r, np.eye(3), atol=1e-12)
+        assert np.linalg.det(r) == pytest.approx(1.0, abs=1e-12)
+        u = _world_direction(scene, vp)
+        horizontal = np.array([u[0], u[1], 0.0])
+        if np.linalg.norm(horizontal) < 1e-9:
+            x_expected = base_R_world @ np.array([1.0, 0.0, 0.0])
+        else:
+            e_rho = base_R_world @ (horizontal / np.linalg.norm(horizontal))
+            z = r[:, 2]
+            x_expected = e_rho - (e_rho @ z) * z
+            x_expected /= np.linalg.norm(x_expected)
+            # y is horizontal (perpendicular to the hemisphere axis) off the pole
+            assert abs(r[:, 1] @ (base_R_world @ np.array([0.0, 0.0, 1.0]))) < 1e-12
+        np.testing.assert_allclose(r[:, 0], x_expected, atol=1e-12)
+        np.testing.assert_allclose(r[:, 1], np.cross(r[:, 2], r[:, 0]), atol=1e-12)
+
+
+def test_viewpoints_are_deterministic(scene, cfg, views) -> None:
+    assert reference_viewpoints(scene, cfg) == views
+
+
+def test_bad_grids_are_refused() -> None:
+    with pytest.raises(ValueError, match="divide 360"):
+        reference_directions(azimuth_step_deg=7.0)
+    with pytest.raises(ValueError, match=r"\[0, 90\]"):
+        reference_directions(elevations_deg=(30.0, 95.0))
+    with pytest.raises(ValueError, match="ascending"):
+        reference_directions(elevations_deg=(45.0, 30.0))
+    d, el, az = reference_directions((0.0, 90.0), 90.0)
+    np.testing.assert_allclose(d, [[1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0], [0, 0, 1]],
+                               atol=1e-15)
+    assert el.tolist() == [0, 0, 0, 0, 90] and az.tolist() == [0, 90, 180, 270, 0]
+
+
+def test_reachable_views_have_ik_that_reproduces_the_camera_pose(scene, views, split) -> None:
+    reachable, unreachable = split
+    assert len(reachable) + len(unreachable) == len(views)
+    assert len(reachable) >= SEED_REACHABLE_VIEWS  # our UGV places the stand closer than the seed's
+    world = PlanningWorld(scene)
+    lim = scene.joint_limits_rad
+    for view in reachable:
+        q_all = view.configurations
+        assert 1 <= len(q_all) <= 8
+        for q in q_all:
+            assert np.all(q >= lim[:, 0]) and np.all(q <= lim[:, 1])
+            np.testing.assert_allclose(fk(q) @ TCP_T_RGBD, view.viewpoint.pose, atol=1e-9)
+            assert world.is_valid(q)
+    for view in unreachable:
+        assert len(view.configurations) == 0 and view.reason
+        raw = ik_all(view.viewpoint.pose @ RGBD_T_TCP, limits=lim)
+        if "reach" in view.reason:
+            assert len(raw) == 0
+        else:
+            assert len(raw) > 0 and not any(world.is_valid(q) for q in raw)
+
+
+def test_hpso_is_exact_on_a_seeded_subset_and_beats_unsorted(scene, cfg, split) -> None:
+    reachable, _ = split
+    rng = np.random.default_rng(11)
+    subset = [reachable[i] for i in np.sort(rng.choice(len(reachable), 10, replace=False))]
+    kw = {"seed": 3, "methods": ("unsorted", "nearest", "2opt", "hpso"), "execute": ()}
+    exp = run_reference_experiment(scene, subset, cfg, **kw)
+    assert exp.best.method == "exact"
+    for res in exp.orderings.values():  # Held-Karp is a lower bound on every order
+        assert exp.best.cost <= res.cost + 1e-9
+    assert exp.gap_to_best("hpso") <= 0.02
+    assert exp.orderings["hpso"].cost < exp.orderings["unsorted"].cost
+    again = run_reference_experiment(scene, subset, cfg, **kw)
+    np.testing.assert_array_equal(again.orderings["hpso"].order, exp.orderings["hpso"].order)
+    assert exp.tours == {}
+
+
+def test_hpso_on_the_seed_sized_real_set_is_within_2_percent(scene, cfg, split) -> None:
+    reachable, _ = split
+    views79 = reachable[:SEED_REACHABLE_VIEWS]
+    exp = run_reference_experiment(scene, views79, dataclasses.replace(cfg, hpso_iterations=1000),
+                                   seed=7, methods=("unsorted", "2opt", "hpso"), execute=())
+    assert exp.best.method.startswith("best_known")
+    assert exp.best.cost <= min(r.cost for r in exp.orderings.values()) + 1e-9
+    assert exp.gap_to_best("hpso") <= 0.02
+    assert exp.orderings["hpso"].cost <= 1.02 * exp.orderings["2opt"].cost
+    assert exp.orderings["hpso"].cost < 0.9 * exp.orderings["unsorted"].cost
+    curve = exp.orderings["hpso"].fitness_curve
+    assert curve.shape == (1001,) and np.all(np.diff(curve) <= 0)
+
+
+def _tour_subsets(reachable):
+    rng = np.random.default_rng(2)
+    random6 = [reachable[i] for i in rng.choice(len(reachable), 6, replace=False)]
+    # el=15: from az=105 the arm must go around the stand to az=195 (no straight joint path)
+    by_label = {v.viewpoint.label: v for v in reachable}
+    detour = [by_label["ref el=15 az=90"], by_label["ref el=15 az=105"],
+              by_label["ref el=15 az=195"]]
+    return {"random6": random6, "detour": detour}
+
+
+@pytest.mark.parametrize("which", ["random6", "detour"])
+def test_a_small_tour_is_collision_free_and_timed_by_the_speed_limit(scene, cfg, split,
+                                                                     which) -> None:
+    reachable, _ = split
+    subset = _tour_subsets(reachable)[which]
+    exp = run_reference_experiment(scene, subset, cfg, seed=1, methods=("unsorted", "hpso"))
+    if which == "detour":
+        legs = exp.tours["unsorted"].legs
+        assert any(leg.planner != "direct" and len(leg.waypoints) > 2 for leg in legs)
+    home = np.asarray(scene.scenario.arm.home_rad)
+    for name, tour in exp.tours.items():
+        assert tour.collisions == 0 and tour.skipped == []
+        ordering = exp.orderings[name]
+        assert [leg.viewpoint for leg in tour.legs] == ordering.order.tolist()
+        expected_s = 0.0
+        previous = home
+        for leg, q_goal in zip(tour.legs, ordering.configurations, strict=True):
+            w = leg.waypoints
+            np.testing.assert_allclose(w[0], previous, atol=1e-12)
+            np.testing.assert_allclose(w[-1], q_goal, atol=1e-12)
+            seg = sum(np.max(np.abs(b - a)) for a, b in itertools.pairwise(w)) / SPEED
+            assert leg.execution_time_s == pytest.approx(seg, abs=1e-9)
+            expected_s += seg
+            previous = w[-1]
+        assert tour.execution_time_s == pytest.approx(expected_s, abs=1e-9)
+        assert exp.clock_s[name] == pytest.approx(expected_s, abs=1e-9)
+        for k, q in zip(ordering.order, ordering.configurations, strict=True):
+            np.testing.assert_allclose(fk(q) @ TCP_T_RGBD, subset[k].viewpoint.pose, atol=1e-9)
+    m = exp.metrics()
+    assert m["unsorted_collisions"] == 0 and m["hpso_exec_time_s"] == exp.clock_s["hpso"]
+
+
+def test_unreachable_views_and_unknown_methods_are_refused(scene, cfg, split) -> None:
+    reachable, unreachable = split
+    with pytest.raises(PlanningError, match="unreachable"):
+        run_reference_experiment(scene, reachable[:2] + unreachable[:1], cfg, seed=0)
+    with pytest.raises(PlanningError, match="methods"):
+        run_reference_experiment(scene, reachable[:3], cfg, seed=0, methods=("greedy",))
+    with pytest.raises(PlanningError, match="execute"):
+        run_reference_experiment(scene, reachable[:3], cfg, seed=0, methods=("2opt",),
+                                 execute=("hpso",))
+
+
+def test_figures_are_written(tmp_path, scene, split) -> None:
+    reachable, unreachable = split
+    p = plot_fitness_curves(tmp_path / "fit.png", {"hpso": np.linspace(10, 5, 50)},
+                            {"2-opt": 6.0})
+    img = read_png(p)
+    assert img.ndim == 3 and img.shape[0] > 100
+    p2 = plot_reference_views(tmp_path / "views.png", reachable, unreachable,
+                              hemisphere_centre_base(scene))
+    assert read_png(p2).shape[0] > 100
+    with pytest.raises(ValueError, match="at least one curve"):
+        plot_fitness_curves(tmp_path / "none.png", {})
+
+
+def test_default_rings_constant() -> None:
+    assert REFERENCE_ELEVATIONS_DEG == (15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
