@@ -1,0 +1,231 @@
+"""Shading physics of the ray-cast renderer against closed-form answers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from twin.errors import RenderError
+from twin.light.analytic import lambertian_plane_radiance
+from twin.light.irradiance import Irradiance
+from twin.light.sky import ground_irradiance_factor, sky_irradiance_unoccluded
+from twin.plants.mesh import PlantMesh
+from twin.sensors.illumination import ChannelSet, Illumination, oren_nayar_factor
+from twin.sensors.poses import look_at
+from twin.sensors.renderer import RenderOptions, SpectralRenderer
+from twin.sensors.toy_scene import GeomSpec, ToyPlant, build_toy_scene
+from twin.spectra.grid import WAVELENGTHS_NM
+from twin.spectra.materials import Material, flat
+from twin.spectra.prospect import LeafTraits
+from twin.types import Band, CameraIntrinsics
+
+W = WAVELENGTHS_NM
+BANDS = (Band(0, 550.0, 20.0), Band(1, 700.0, 15.0), Band(2, 850.0, 30.0))
+
+
+def _band_channels() -> ChannelSet:
+    from twin.spectra.bands import band_weights
+
+    return ChannelSet("test/bands", band_weights(BANDS))
+
+
+def _sun(zenith_deg: float, azimuth_deg: float) -> np.ndarray:
+    z, a = np.radians(zenith_deg), np.radians(azimuth_deg)
+    return np.array([np.sin(z) * np.cos(a), np.sin(z) * np.sin(a), np.cos(z)])
+
+
+def _illum(sun: np.ndarray, albedo: float, sky: str = "isotropic",
+           spectral: bool = False) -> Illumination:
+    if spectral:
+        e_dn = 0.6 + 0.8 * np.exp(-0.5 * ((W - 650.0) / 180.0) ** 2)
+        e_dh = 0.35 * (450.0 / W) ** 2
+    else:
+        e_dn, e_dh = np.full(W.size, 1.1), np.full(W.size, 0.25)
+    irr = Irradiance(W, e_dn, e_dh, float(np.degrees(np.arccos(sun[2]))))
+    return Illumination(sun, irr, np.full(W.size, albedo), sky)  # type: ignore[arg-type]
+
+
+def _tilted_panel_scene(tilt_deg: float, rho: Material, albedo: float):
+    c, s = np.cos(np.radians(tilt_deg) / 2), np.sin(np.radians(tilt_deg) / 2)
+    geoms = [GeomSpec("ground", "plane", (3.0, 3.0, 0.1), material="ground"),
+             GeomSpec("panel", "plane", (0.15, 0.15, 0.1), (0.0, 0.0, 0.6), (c, s, 0.0, 0.0),
+                      material="panel")]
+    scene = build_toy_scene(geoms)
+    mats = {"panel": rho, "ground": flat("ground", albedo)}
+    normal = np.array([0.0, -np.sin(np.radians(tilt_deg)), np.cos(np.radians(tilt_deg))])
+    return scene, mats, normal
+
+
+def _view_of(point: np.ndarray, normal: np.ndarray, dist: float = 0.25):
+    side = np.cross(normal, [1.0, 0.0, 0.0])
+    up = normal if abs(normal[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
+    return look_at(point + dist * normal + 0.05 * side, point, up=up)
+
+
+@pytest.mark.parametrize(("tilt_deg", "sky"), [(0.0, "isotropic"), (35.0, "isotropic"),
+                                               (80.0, "isotropic"), (125.0, "isotropic"),
+                                               (35.0, "brightening")])
+def test_unoccluded_tilted_plane_matches_the_analytic_radiance(tilt_deg: float, sky: str) -> None:
+    albedo = 0.23
+    scene, mats, normal = _tilted_panel_scene(tilt_deg, flat("panel", 0.4), albedo)
+    sun = _sun(40.0, 200.0)
+    illum = _illum(sun, albedo, sky)
+    r = SpectralRenderer(scene, scene.make_data(), illum, materials=mats,
+                         options=RenderOptions(sky_directions=128))
+    # visibility of every panel vertex is exactly 1: nothing occludes it
+    static = r.geometry.static
+    panel = scene.model.geom("panel").id
+    verts = np.unique(static.faces[static.geom == panel])
+    assert np.all(r._vis[verts][:, [0, 2]] == 1.0)
+    ch = _band_channels()
+    centre = np.array([0.0, 0.0, 0.6])
+    res = r.render(scene.make_data(), _view_of(centre, normal), CameraIntrinsics.from_fov(
+        48, 32, 30.0), ch)
+    on_panel = res.hits.geom == panel
+    assert on_panel.mean() > 0.9
+    e_dn = ch.weights @ illum.irradiance.direct_normal
+    e_dh = ch.weights @ illum.irradiance.diffuse_horizontal
+    expected = lambertian_plane_radiance(0.4, normal, sun, e_dn, e_dh, albedo, sky)
+    got = res.radiance.reshape(3, -1)[:, on_panel]
+    np.testing.assert_allclose(got, np.repeat(expected[:, None], got.shape[1], axis=1),
+                               rtol=1e-3)
+
+
+def test_spectral_products_are_integrated_exactly_per_band() -> None:
+    """Non-flat ρ(λ), E(λ), a(λ): the band value is ∫ w_b · (ρ/π)·E dλ of the analytic formula
+    evaluated per wavelength (not the product of band averages)."""
+    rho = 0.05 + 0.5 / (1.0 + np.exp(-(W - 700.0) / 15.0))
+    albedo = 0.1 + 0.2 * (W - 400.0) / 600.0
+    tilt = 30.0
+    scene, _, normal = _tilted_panel_scene(tilt, flat("panel", 0.4), 0.2)
+    mats = {"panel": Material("panel", rho, np.zeros(W.size)),
+            "ground": Material("ground", albedo, np.zeros(W.size))}
+    sun = _sun(35.0, 120.0)
+    base = _illum(sun, 0.2, spectral=True)
+    illum = Illumination(sun, base.irradiance, albedo)
+    r = SpectralRenderer(scene, scene.make_data(), illum, materials=mats,
+                         options=RenderOptions(sky_directions=64))
+    ch = _band_channels()
+    res = r.render(scene.make_data(), _view_of(np.array([0.0, 0.0, 0.6]), normal),
+                   CameraIntrinsics.from_fov(24, 16, 20.0), ch)
+    per_wl = lambertian_plane_radiance(rho, normal, sun, illum.irradiance.direct_normal,
+                                       illum.irradiance.diffuse_horizontal, albedo)
+    expected = ch.weights @ per_wl
+    on = res.hits.geom == scene.model.geom("panel").id
+    got = res.radiance.reshape(3, -1)[:, on]
+    np.testing.assert_allclose(got, np.repeat(expected[:, None], got.shape[1], axis=1),
+                               rtol=1e-4)
+
+
+def _occluder_scene():
+    geoms = [GeomSpec("ground", "plane", (2.0, 2.0, 0.1), material="ground"),
+             GeomSpec("block", "box", (0.1, 0.1, 0.02), (0.0, 0.0, 0.4), material="ugv")]
+    return build_toy_scene(geoms)
+
+
+def test_a_point_behind_an_occluder_gets_no_direct_sun_and_the_shadow_falls_away_from_the_sun(
+) -> None:
+    scene = _occluder_scene()
+    sun = _sun(30.0, 0.0)  # sun toward +x: the shadow falls toward -x
+    r = SpectralRenderer(scene, scene.make_data(), _illum(sun, 0.2),
+                         materials={"ground": flat("ground", 0.2), "ugv": flat("ugv", 0.1)},
+                         options=RenderOptions(sky_directions=64))
+    cam = look_at((0.0, 0.0, 1.8), (0.0, 0.0, 0.0), up=(1.0, 0.0, 0.0))
+    k = CameraIntrinsics.from_fov(96, 96, 40.0)
+    res = r.render(scene.make_data(), cam, k, _band_channels())
+    ground = res.hits.geom == scene.model.geom("ground").id
+    pts = res.hits.points
+    # the block (0.2 m wide at 0.4 m height) shadows the ground around x = -0.4·tan 30°
+    shadow_x = -0.4 * np.tan(np.radians(30.0))
+    in_shadow = ground & (np.abs(pts[:, 0] - shadow_x) < 0.05) & (np.abs(pts[:, 1]) < 0.05)
+    mirrored = ground & (np.abs(pts[:, 0] + shadow_x) < 0.05) & (np.abs(pts[:, 1]) < 0.05)
+    assert in_shadow.sum() > 20 and mirrored.sum() > 20
+    assert not res.sun_visible[in_shadow].any()
+    assert res.sun_visible[mirrored].all()
+    lum = res.radiance[1].ravel()
+    # the shadowed ground keeps only sky light: dimmer than the sunlit ground by the direct term
+    e_dn = (_band_channels().weights @ r.illumination.irradiance.direct_normal)[1]
+    direct = 0.2 / np.pi * e_dn * sun[2]
+    assert np.mean(lum[mirrored]) - np.mean(lum[in_shadow]) == pytest.approx(direct, rel=0.05)
+
+
+def _leaf_plant(transmittance: float) -> tuple[ToyPlant, list[Material]]:
+    xs, ys = np.meshgrid(np.linspace(-0.1, 0.1, 5), np.linspace(-0.1, 0.1, 5), indexing="ij")
+    v = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], axis=1)
+    faces = []
+    for i in range(4):
+        for j in range(4):
+            a = i * 5 + j
+            faces += [(a, a + 5, a + 6), (a, a + 6, a + 1)]
+    f = np.array(faces, dtype=np.int32)
+    mesh = PlantMesh(v, f, np.full(len(f), 2, np.int8), np.zeros(len(f), np.int32),
+                     np.zeros(len(f), np.int32))
+    mat = Material("leaf/0", np.full(W.size, 0.3), np.full(W.size, transmittance))
+    return ToyPlant(mesh, (LeafTraits(),)), [mat]
+
+
+@pytest.mark.parametrize("transmittance", [0.0, 0.4])
+def test_a_leaf_lit_from_behind_shows_transmitted_light(transmittance: float) -> None:
+    from twin.types import Pose
+
+    plant, leaf = _leaf_plant(transmittance)
+    geoms = [GeomSpec("ground", "plane", (2.0, 2.0, 0.1), material="ground")]
+    scene = build_toy_scene(geoms, plant=plant,
+                            world_T_plant=Pose.from_rt(np.eye(3), np.array([0.0, 0.0, 0.5])))
+    sun = _sun(20.0, 90.0)
+    illum = _illum(sun, 0.0)  # black ground: the underside gets no ground-reflected light
+    r = SpectralRenderer(scene, scene.make_data(), illum, leaf_materials=leaf,
+                         materials={"ground": flat("ground", 0.0)},
+                         options=RenderOptions(sky_directions=128))
+    ch = _band_channels()
+    # camera below the leaf looking up at its shaded underside
+    res = r.render(scene.make_data(), look_at((0.02, 0.0, 0.2), (0.0, 0.0, 0.5),
+                                              up=(1.0, 0.0, 0.0)),
+                   CameraIntrinsics.from_fov(32, 32, 20.0), ch)
+    leaf_px = res.hits.geom == scene.plant_geom
+    assert leaf_px.mean() > 0.9
+    assert not res.hits.front[leaf_px].any()  # we see the abaxial side
+    e_dn = ch.weights @ illum.irradiance.direct_normal
+    e_dh = ch.weights @ illum.irradiance.diffuse_horizontal
+    # far (upper) side: sun and the whole sky transmitted; viewer side: nothing (black ground,
+    # and a horizontal leaf's underside sees no sky)
+    expected = transmittance / np.pi * (e_dn * sun[2] + e_dh * 1.0)
+    got = res.radiance.reshape(3, -1)[:, leaf_px].mean(axis=1)
+    np.testing.assert_allclose(got, expected, rtol=2e-3, atol=1e-7)
+
+
+def test_isotropic_factors_equal_the_light_module() -> None:
+    rng = np.random.default_rng(3)
+    n = rng.normal(size=(200, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    sun = _sun(30.0, 10.0)
+    illum = _illum(sun, 0.2)
+    np.testing.assert_allclose(illum.sky_factor(n.astype(np.float32)),
+                               sky_irradiance_unoccluded(n, sun, "isotropic"), atol=1e-6)
+    np.testing.assert_allclose(illum.ground_factor(n.astype(np.float32)),
+                               ground_irradiance_factor(n), atol=1e-6)
+
+
+def test_oren_nayar_reduces_to_lambert_at_zero_roughness_and_darkens_normal_incidence() -> None:
+    n = np.array([[0.0, 0.0, 1.0]])
+    s = np.array([0.0, 0.0, 1.0])
+    v = np.array([[0.0, 0.0, 1.0]])
+    assert oren_nayar_factor(n, s, v, 0.0)[0] == pytest.approx(1.0)
+    sigma = np.radians(30.0)
+    a = 1.0 - 0.5 * sigma**2 / (sigma**2 + 0.33)
+    assert oren_nayar_factor(n, s, v, sigma)[0] == pytest.approx(a, rel=1e-6)
+
+
+def test_sun_below_the_horizon_is_refused() -> None:
+    with pytest.raises(RenderError, match="horizon"):
+        _illum(np.array([0.5, 0.0, -0.1]), 0.2)
+
+
+def test_a_camera_inside_a_solid_is_refused() -> None:
+    scene = _occluder_scene()
+    r = SpectralRenderer(scene, scene.make_data(), _illum(_sun(30.0, 0.0), 0.2),
+                         options=RenderOptions(sky_directions=32))
+    inside = look_at((0.0, 0.0, 0.4), (0.3, 0.0, 0.4))
+    with pytest.raises(RenderError, match="inside geom"):
+        r.render(scene.make_data(), inside, CameraIntrinsics.from_fov(16, 16, 60.0),
+                 _band_channels())

@@ -1,0 +1,368 @@
+"""A thin wrapper over Embree (``open3d.t.geometry.RaycastingScene``): batched primary casts and
+shadow/occlusion queries on a static and a moving :class:`~twin.sensors.geometry.TriangleSet`.
+
+Ray casting is double-sided: a ray hits a triangle from either side, and the returned normals
+(geometric and interpolated shading normal) are FLIPPED to face the viewer, so a thin leaf
+seen from below shows its underside. ``front`` records whether the ray met the triangle's
+right-hand (outward) side; on a closed surface a back-side hit means the ray started inside.
+
+Barycentrics follow Embree: a hit at ``(u, v)`` is ``(1-u-v)·v0 + u·v1 + v·v2``; they are
+returned as the three weights ``(1-u-v, u, v)``. Distances ``t`` are in units of the direction
+vectors' lengths (pass unit directions for metres, or directions with z = 1 in a camera frame
+for z-depth).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from twin.sensors.geometry import TriangleSet
+
+F32 = NDArray[np.float32]
+
+STATIC, MOVING = 0, 1
+"""Values of :attr:`Hits.part`: which triangle set a ray hit (-1: none)."""
+
+
+@dataclass(frozen=True)
+class Hits:
+    """First hits of N rays (all arrays have N rows; misses hold the fill values).
+
+    Attributes:
+        t: (N,) float32 distance in direction-length units, ``inf`` on a miss.
+        part: (N,) int8 :data:`STATIC` / :data:`MOVING`, -1 on a miss.
+        tri: (N,) int32 triangle index within its part's :class:`TriangleSet`, -1 on a miss.
+        geom: (N,) int32 MuJoCo geom id, -1 on a miss.
+        local: (N,) int32 triangle index within the geom, -1 on a miss.
+        bary: (N, 3) float32 barycentric weights of the triangle's three vertices.
+        points: (N, 3) float32 hit points [m] (origin on a miss).
+        face_normal: (N, 3) float32 unit geometric normal facing the viewer.
+        normal: (N, 3) float32 unit interpolated (smooth) normal, flipped like ``face_normal``.
+        front: (N,) bool the ray met the triangle's right-hand side.
+        closed: (N,) bool the triangle belongs to a closed surface.
+    """
+
+    t: F32
+    part: NDArray[np.int8]
+    tri: NDArray[np.int32]
+    geom: NDArray[np.int32]
+    local: NDArray[np.int32]
+    bary: F32
+    points: F32
+    face_normal: F32
+    normal: F32
+    front: NDArray[np.bool_]
+    closed: NDArray[np.bool_]
+
+    @property
+    def hit(self) -> NDArray[np.bool_]:
+        """(N,) bool: the ray hit something."""
+        return self.part >= 0
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+
+def _rays(origins: NDArray, directions: NDArray) -> NDArray[np.float32]:
+    o = np.asarray(origins, dtype=np.float32)
+    d = np.asarray(directions, dtype=np.float32)
+    if d.ndim != 2 or d.shape[1] != 3:
+        raise ValueError(f"directions must be (N, 3), got {d.shape}")
+    if o.shape == (3,):
+        o = np.broadcast_to(o, d.shape)
+    if o.shape != d.shape:
+        raise ValueError(f"origins {o.shape} and directions {d.shape} do not match")
+    r = np.empty((d.shape[0], 6), dtype=np.float32)
+    r[:, :3] = o
+    r[:, 3:] = d
+    return r
+
+
+def _basis(axis: NDArray) -> NDArray[np.float64]:
+    """(3, 3) orthonormal basis whose third column is the unit ``axis``."""
+    a = np.asarray(axis, dtype=np.float64)
+    a = a / np.linalg.norm(a)
+    e1 = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(a, e1), a], axis=1)
+
+
+def _clip_front(corners: NDArray[np.float64], near: float) -> NDArray[np.float64]:
+    """Vertices of triangles (m, 3, 3) clipped to z ≥ near: kept corners and edge crossings."""
+    z = corners[:, :, 2]
+    out = [corners[z >= near]]
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        a, b = corners[:, i], corners[:, j]
+        za, zb = z[:, i], z[:, j]
+        cross = (za - near) * (zb - near) < 0
+        if np.any(cross):
+            f = ((near - za[cross]) / (zb[cross] - za[cross]))[:, None]
+            out.append(a[cross] + f * (b[cross] - a[cross]))
+    pts = np.concatenate(out)
+    return pts[pts[:, 2] >= near * (1.0 - 1e-9)]
+
+
+def _in_any_box(x: NDArray, y: NDArray, boxes: NDArray,
+                ahead: tuple[NDArray, NDArray] | None = None) -> NDArray[np.bool_]:
+    """(N,) points (x, y) inside any box [x0, y0, x1, y1] (and, with ``ahead`` = (z, zmax per
+    box), z ≤ zmax). The union box is tested first, each box only on its candidates."""
+    lo = boxes[:, :2].min(axis=0)
+    hi = boxes[:, 2:4].max(axis=0)
+    cand = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1])
+    if ahead is not None:
+        cand &= ahead[0] <= ahead[1].max()
+    idx = np.nonzero(cand)[0]
+    out = np.zeros(x.shape[0], dtype=bool)
+    if idx.size == 0:
+        return out
+    xc, yc = x[idx], y[idx]
+    hit = np.zeros(idx.size, dtype=bool)
+    for k, b in enumerate(boxes):
+        m = (xc >= b[0]) & (xc <= b[2]) & (yc >= b[1]) & (yc <= b[3])
+        if ahead is not None:
+            m &= ahead[0][idx] <= ahead[1][k]
+        hit |= m
+    out[idx] = hit
+    return out
+
+
+class _EmbreeScene:
+    """One Embree BVH over a TriangleSet."""
+
+    def __init__(self, tris: TriangleSet) -> None:
+        import open3d as o3d
+        import open3d.core as o3c
+
+        self._o3c = o3c
+        self.tris = tris
+        self.empty = tris.n_triangles == 0
+        if not self.empty:
+            self._scene = o3d.t.geometry.RaycastingScene()
+            self._scene.add_triangles(o3c.Tensor.from_numpy(tris.vertices),
+                                      o3c.Tensor.from_numpy(tris.faces.astype(np.uint32)))
+
+    def cast(self, rays: NDArray[np.float32]) -> tuple[F32, NDArray[np.int64], F32]:
+        n = rays.shape[0]
+        if self.empty or n == 0:
+            return (np.full(n, np.inf, np.float32), np.full(n, -1, np.int64),
+                    np.zeros((n, 2), np.float32))
+        out = self._scene.cast_rays(self._o3c.Tensor.from_numpy(rays))
+        t = out["t_hit"].numpy()
+        prim = out["primitive_ids"].numpy().astype(np.int64)
+        prim[~np.isfinite(t)] = -1
+        return t, prim, out["primitive_uvs"].numpy()
+
+    def occluded(self, rays: NDArray[np.float32], tnear: float, tfar: float
+                 ) -> NDArray[np.bool_]:
+        n = rays.shape[0]
+        if self.empty or n == 0:
+            return np.zeros(n, dtype=bool)
+        out = self._scene.test_occlusions(self._o3c.Tensor.from_numpy(rays), tnear=tnear,
+                                          tfar=tfar)
+        return out.numpy().astype(bool)
+
+
+class RayCaster:
+    """Primary casts and occlusion tests against static + moving triangles.
+
+    The static BVH is built once; :meth:`set_moving` rebuilds the (small) moving one per frame.
+    """
+
+    def __init__(self, static: TriangleSet, moving: TriangleSet | None = None) -> None:
+        self._static = _EmbreeScene(static)
+        self._moving = _EmbreeScene(moving if moving is not None else TriangleSet.empty())
+
+    @property
+    def static(self) -> TriangleSet:
+        return self._static.tris
+
+    @property
+    def moving(self) -> TriangleSet:
+        return self._moving.tris
+
+    def set_moving(self, moving: TriangleSet) -> None:
+        """Replace the moving triangles (re-posed arm / sensor head)."""
+        self._moving = _EmbreeScene(moving)
+
+    def cast(self, origins: NDArray, directions: NDArray, *,
+             moving_mask: NDArray[np.bool_] | None = None,
+             laps: Callable[[str], None] | None = None) -> Hits:
+        """First hits of rays ``origins + t·directions`` (origins (N, 3) or (3,)).
+
+        ``moving_mask`` (N,) limits the test against the moving triangles to the rays that
+        can reach them (see :meth:`moving_mask_from_point`); ``None`` tests every ray.
+        """
+        rays = _rays(origins, directions)
+        t, prim, uv = self._static.cast(rays)
+        if laps is not None:
+            laps("embree primary (static)")
+        part = np.where(prim >= 0, STATIC, -1).astype(np.int8)
+        if not self._moving.empty:
+            sel = np.arange(rays.shape[0]) if moving_mask is None else np.nonzero(moving_mask)[0]
+            if sel.size:
+                tm, pm, uvm = self._moving.cast(rays[sel])
+                closer = (pm >= 0) & (tm < t[sel])
+                c = sel[closer]
+                t[c] = tm[closer]
+                prim[c] = pm[closer]
+                uv[c] = uvm[closer]
+                part[c] = MOVING
+        if laps is not None:
+            laps("embree primary (moving)")
+        out = self._hits(rays, t, part, prim, uv)
+        if laps is not None:
+            laps("hit attributes")
+        return out
+
+    def moving_mask_from_point(self, origin: NDArray, axis: NDArray, directions: NDArray,
+                               near: float) -> NDArray[np.bool_]:
+        """(N,) rays from one ``origin`` that may meet a moving triangle beyond ``near``.
+
+        ``axis``: unit viewing axis. Each moving geom's triangles are clipped to the half-space
+        ``(x - origin)·axis ≥ near`` (what lies closer, e.g. the camera's own housing behind
+        its front face, is never seen) and projected onto the plane at distance 1; a ray is
+        kept when its direction falls in the bounding box of one geom's projection.
+        Conservative: it never drops a ray that could hit.
+        """
+        d = np.asarray(directions, dtype=np.float32)
+        n = d.shape[0]
+        mv = self._moving.tris
+        if mv.n_triangles == 0 or n == 0:
+            return np.zeros(n, dtype=bool)
+        basis = _basis(axis)
+        rel = (mv.vertices.astype(np.float64) - np.asarray(origin, dtype=np.float64)) @ basis
+        boxes = []
+        for g in np.unique(mv.geom):
+            corners = rel[mv.faces[mv.geom == g]]  # (m, 3, 3)
+            pts = _clip_front(corners, near)
+            if pts.shape[0] == 0:
+                continue
+            tan = pts[:, :2] / pts[:, 2:3]
+            boxes.append(np.r_[tan.min(axis=0) - 1e-3, tan.max(axis=0) + 1e-3])
+        if not boxes:
+            return np.zeros(n, dtype=bool)
+        b32 = basis.astype(np.float32)
+        dz = d @ b32[:, 2]
+        ok = dz > 0
+        inv = np.float32(1.0) / np.where(ok, dz, np.float32(1.0))
+        tx = (d @ b32[:, 0]) * inv
+        ty = (d @ b32[:, 1]) * inv
+        return ok & _in_any_box(tx, ty, np.array(boxes))
+
+    def moving_mask_parallel(self, origins: NDArray, direction: NDArray,
+                             margin_m: float = 1e-3) -> NDArray[np.bool_]:
+        """(N,) parallel rays (one ``direction``, e.g. toward the sun) that may meet a moving
+        triangle: their origin projects into one moving geom's footprint across the rays and
+        that geom lies ahead. Conservative by ``margin_m`` [m]."""
+        n = np.shape(origins)[0]
+        mv = self._moving.tris
+        if mv.n_triangles == 0 or n == 0:
+            return np.zeros(n, dtype=bool)
+        basis = _basis(direction)
+        v = mv.vertices.astype(np.float64) @ basis
+        boxes = []
+        for g in np.unique(mv.geom):
+            vg = v[np.unique(mv.faces[mv.geom == g])]
+            boxes.append(np.r_[vg[:, :2].min(axis=0) - margin_m, vg[:, :2].max(axis=0) + margin_m,
+                               vg[:, 2].max() + margin_m])
+        bx = np.array(boxes)
+        p = np.asarray(origins, dtype=np.float32) @ basis.astype(np.float32)
+        return _in_any_box(p[:, 0], p[:, 1], bx[:, :4], ahead=(p[:, 2], bx[:, 4]))
+
+    def _hits(self, rays: NDArray[np.float32], t: F32, part: NDArray[np.int8],
+              prim: NDArray[np.int64], uv: F32) -> Hits:
+        n = rays.shape[0]
+        hit = part >= 0
+        static_ts, moving_ts = self._static.tris, self._moving.tris
+        moving_rows = np.nonzero(part == MOVING)[0]
+        # gather the static attributes for every ray (clamped index), then patch the few moving
+        # rows and the misses: contiguous gathers beat scattered writes
+        p0 = np.where(part == STATIC, prim, 0)
+        if static_ts.n_triangles == 0:
+            p0[:] = -1
+        tri = np.where(hit, prim, -1).astype(np.int32)
+
+        def gather(a_static: NDArray, a_moving: NDArray, fill: float | int | bool) -> NDArray:
+            if static_ts.n_triangles:
+                out = np.take(a_static, p0, axis=0)
+            else:
+                out = np.zeros((n, *a_static.shape[1:]), a_static.dtype)
+            if moving_rows.size:
+                out[moving_rows] = np.take(a_moving, np.take(prim, moving_rows), axis=0)
+            out[~hit] = fill
+            return out
+
+        geom = gather(static_ts.geom, moving_ts.geom, -1)
+        local = gather(static_ts.local, moving_ts.local, -1)
+        closed = gather(static_ts.closed, moving_ts.closed, False)
+        fnorm = gather(static_ts.face_normals, moving_ts.face_normals, 0.0)
+        smooth = gather(static_ts.smooth, moving_ts.smooth, False)
+        bary = np.empty((n, 3), np.float32)
+        np.subtract(np.float32(1.0), uv[:, 0], out=bary[:, 0])
+        bary[:, 0] -= uv[:, 1]
+        bary[:, 1:] = uv
+        d = rays[:, 3:]
+        t_hit = t.copy()
+        t_hit[~hit] = 0.0
+        points = d * t_hit[:, None]
+        points += rays[:, :3]
+        cos_view = np.einsum("ij,ij->i", fnorm, d)
+        front = cos_view < 0
+        fnorm *= np.where(front, np.float32(1.0), np.float32(-1.0))[:, None]
+        snorm = fnorm
+        if np.any(smooth):
+            snorm = fnorm.copy()
+            for code, ts in ((STATIC, static_ts), (MOVING, moving_ts)):
+                rows = np.nonzero(smooth & (part == code))[0]
+                if rows.size == 0:
+                    continue
+                corners = np.take(ts.faces, np.take(prim, rows), axis=0)
+                vn = np.take(ts.vertex_normals, corners.ravel(), axis=0).reshape(-1, 3, 3)
+                sn = np.einsum("nij,ni->nj", vn, np.take(bary, rows, axis=0))
+                sn *= np.where(np.take(front, rows), np.float32(1.0), np.float32(-1.0))[:, None]
+                length = np.sqrt(np.einsum("ij,ij->i", sn, sn))
+                dr = np.take(d, rows, axis=0)
+                # a degenerate or silhouette normal (leaning away from the viewer) falls back to
+                # the geometric one, the honest normal there
+                bad = (length < 1e-12) | (np.einsum("ij,ij->i", sn, dr) > 0)
+                sn /= np.where(bad, np.float32(1.0), length)[:, None]
+                if np.any(bad):
+                    sn[bad] = np.take(fnorm, rows[bad], axis=0)
+                snorm[rows] = sn
+        front &= hit
+        return Hits(t=t.astype(np.float32, copy=False), part=part, tri=tri, geom=geom,
+                    local=local, bary=bary, points=points, face_normal=fnorm,
+                    normal=snorm, front=front, closed=closed)
+
+    def occluded(self, origins: NDArray, directions: NDArray, *, tnear: float = 0.0,
+                 tfar: float = np.inf, include_static: bool = True,
+                 include_moving: bool = True,
+                 moving_mask: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
+        """(N,) bool: does anything lie on ``origins + t·directions`` for t in (tnear, tfar)?
+
+        ``moving_mask`` (N,) limits the moving-set test to the rays that may reach it.
+        """
+        rays = _rays(origins, directions)
+        occ = np.zeros(rays.shape[0], dtype=bool)
+        if include_static:
+            occ |= self._static.occluded(rays, tnear, tfar)
+        if include_moving and not self._moving.empty:
+            rest = ~occ if moving_mask is None else (~occ & moving_mask)
+            sel = np.nonzero(rest)[0]
+            if sel.size:
+                occ[sel] = self._moving.occluded(rays[sel], tnear, tfar)
+        return occ
+
+    def first_hit_static(self, origins: NDArray, directions: NDArray
+                         ) -> tuple[F32, NDArray[np.int32]]:
+        """(t, geom id) of the first static hit (``inf``, -1 on a miss); cheap (no normals)."""
+        rays = _rays(origins, directions)
+        t, prim, _ = self._static.cast(rays)
+        geom = np.full(rays.shape[0], -1, np.int32)
+        ok = prim >= 0
+        geom[ok] = self._static.tris.geom[prim[ok]]
+        return t, geom

@@ -1,0 +1,618 @@
+"""The ray-cast spectral renderer shared by every camera model.
+
+One :class:`SpectralRenderer` per scene: it tessellates the sensor geoms
+(:mod:`twin.sensors.geometry`), builds the Embree scenes (:mod:`twin.sensors.raycast`), bakes
+per-vertex sky/ground visibility of the static geometry (:mod:`twin.sensors.visibility`) and
+resolves each triangle's material (``scene.geom_material``; the plant surface per triangle:
+laminae get their leaf's PROSPECT-D material, stems and petioles ``stem``). A render casts one
+ray per pixel centre of a pinhole camera, shades the hits with the sun + sky + ground model of
+:mod:`twin.sensors.illumination` (a shadow ray per pixel against static AND moving geometry,
+so the arm and sensor head cast shadows), and gives the radiance of every channel of a
+:class:`~twin.sensors.illumination.ChannelSet` plus z-depth, hits and labels. Rays that miss
+see the sky (above the horizon) or the distant ground (below).
+
+Baked per scene (valid for any sun): the visibility bits. Per illumination: the sky-weighted
+visibility fractions and the coefficient tables. Per frame: the moving geometry, the pixel
+rays, the shadow rays and the moving geometry's share of each visible vertex's sky.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from twin.errors import RenderError
+from twin.sensors.geometry import DEFAULT_MAX_EDGE_M, SceneGeometry, SensorScene, TriangleSet
+from twin.sensors.illumination import (
+    N_TERMS,
+    ChannelSet,
+    Illumination,
+    blinn_phong_lobe,
+    coefficient_table,
+    oren_nayar_factor,
+    shade,
+    sky_and_ground_radiance,
+)
+from twin.sensors.labels import encode_labels
+from twin.sensors.raycast import MOVING, STATIC, Hits, RayCaster
+from twin.sensors.visibility import (
+    DEFAULT_DIRECTIONS,
+    VertexVisibility,
+    bake_visibility,
+    moving_occlusion_ratios,
+    visibility_fractions,
+)
+from twin.spectra.materials import Material
+from twin.types import CameraIntrinsics, Pose
+
+if TYPE_CHECKING:
+    import mujoco
+
+F32 = NDArray[np.float32]
+
+LEAF_KEY = "leaf"
+"""``geom_material`` value of the plant surface (per-triangle materials from the plant)."""
+GROUND_KEY = "ground"
+"""Geoms of this material are the ground that the ground-reflected term assumes."""
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """Renderer settings.
+
+    Attributes:
+        max_edge_m: longest edge of tessellated primitives [m] (resolution of the sky bake).
+        sky_directions: directions of the visibility bake (whole sphere).
+        moving_sky_occlusion: let the arm and sensor head shade the sky of visible vertices.
+        moving_sky_min_fraction: skip that test for vertices where the moving geometry's
+            bounding spheres subtend less than this fraction of a hemisphere [-].
+        specular_exponent: Blinn-Phong exponent m of specular lobes [-].
+        oren_nayar_sigma_deg: ``((material key, roughness σ [deg]), ...)``: materials whose
+            direct-sun reflection follows Oren-Nayar instead of Lambert (e.g. ``(("teflon",
+            20.0),)``); empty = everything Lambertian (the default).
+        shadow_offset_m: shadow-ray origins start this far off the surface [m].
+        near_m: primary rays start at this z-depth [m] (a camera's origin lies on its
+            housing's front face; nothing nearer is seen).
+        moving_sky_stride: the moving geometry's sky occlusion is sampled on every k-th bake
+            direction (its blocked share then scales the baked visibility).
+        moving_sky_cell_m: cell size [m] of the representatives of that test.
+        inside_fraction: a RenderError is raised when more than this fraction of a camera's
+            rays first meet the inside of a closed surface (the camera is inside a solid).
+    """
+
+    max_edge_m: float = DEFAULT_MAX_EDGE_M
+    sky_directions: int = DEFAULT_DIRECTIONS
+    moving_sky_occlusion: bool = True
+    moving_sky_min_fraction: float = 1e-3
+    specular_exponent: float = 50.0
+    oren_nayar_sigma_deg: tuple[tuple[str, float], ...] = ()
+    shadow_offset_m: float = 1e-4
+    near_m: float = 1e-3
+    moving_sky_stride: int = 4
+    moving_sky_cell_m: float = 0.02
+    inside_fraction: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not self.max_edge_m > 0:
+            raise ValueError(f"max_edge_m must be > 0 [m], got {self.max_edge_m}")
+        if self.sky_directions < 8:
+            raise ValueError(f"sky_directions must be ≥ 8, got {self.sky_directions}")
+        if not self.specular_exponent > 0:
+            raise ValueError(f"specular_exponent must be > 0, got {self.specular_exponent}")
+        if not self.near_m >= 0:
+            raise ValueError(f"near_m must be ≥ 0 [m], got {self.near_m}")
+        if not self.moving_sky_cell_m > 0:
+            raise ValueError(f"moving_sky_cell_m must be > 0 [m], got {self.moving_sky_cell_m}")
+        if self.moving_sky_stride < 1:
+            raise ValueError(f"moving_sky_stride must be ≥ 1, got {self.moving_sky_stride}")
+        if not 0 < self.inside_fraction <= 1:
+            raise ValueError(f"inside_fraction must lie in (0, 1], got {self.inside_fraction}")
+        for key, sigma in self.oren_nayar_sigma_deg:
+            if not 0 <= sigma <= 90:
+                raise ValueError(f"Oren-Nayar σ of {key!r} must lie in [0, 90] deg, got {sigma}")
+
+
+def pixel_directions(intrinsics: CameraIntrinsics) -> F32:
+    """(H·W, 3) camera-frame ray directions through pixel centres, z = 1 (OpenCV, row-major).
+
+    Pixel (u, v) has its centre at integer coordinates: d = ((u - cx)/fx, (v - cy)/fy, 1).
+    """
+    u = (np.arange(intrinsics.width, dtype=np.float64) - intrinsics.cx) / intrinsics.fx
+    v = (np.arange(intrinsics.height, dtype=np.float64) - intrinsics.cy) / intrinsics.fy
+    uu, vv = np.meshgrid(u, v)
+    d = np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], axis=1)
+    return d.astype(np.float32)
+
+
+@dataclass(frozen=True, eq=False)
+class RenderResult:
+    """One render from a pinhole camera (pixel arrays flattened row-major, N = H·W).
+
+    Attributes:
+        radiance: (C, H, W) float32 channel values (e.g. band-average radiance
+            [W m-2 sr-1 nm-1], or linear sRGB).
+        depth_m: (H, W) float32 z-depth along the optical axis [m], ``inf`` where nothing hit.
+        hits: the primary :class:`~twin.sensors.raycast.Hits` (N rows).
+        surface: (N,) int32 index into :attr:`SpectralRenderer.surface_names`, -1 on a miss.
+        organ, leaf: (N,) int32 plant organ / leaf id, -1 off the plant.
+        sun_visible: (N,) bool the pixel's point sees the sun (False on a miss).
+    """
+
+    radiance: F32
+    depth_m: F32
+    hits: Hits
+    surface: NDArray[np.int32]
+    organ: NDArray[np.int32]
+    leaf: NDArray[np.int32]
+    sun_visible: NDArray[np.bool_]
+    intrinsics: CameraIntrinsics
+    world_T_cam: Pose
+
+    @property
+    def view_dirs(self) -> F32:
+        """(N, 3) unit directions from the camera through each pixel centre, world frame."""
+        d = pixel_directions(self.intrinsics) @ self.world_T_cam.rotation.T.astype(np.float32)
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+    @property
+    def labels(self) -> NDArray[np.int32]:
+        """(H, W) packed geom/organ/leaf ids (:mod:`twin.sensors.labels`)."""
+        lab = encode_labels(self.hits.geom, self.organ, self.leaf)
+        return lab.reshape(self.intrinsics.height, self.intrinsics.width)
+
+
+class _Laps:
+    """Accumulates wall-clock time [s] per named stage (``SpectralRenderer.last_timings``)."""
+
+    def __init__(self) -> None:
+        self.laps: dict[str, float] = {}
+        self._t = time.perf_counter()
+
+    def __call__(self, name: str) -> None:
+        now = time.perf_counter()
+        self.laps[name] = self.laps.get(name, 0.0) + now - self._t
+        self._t = now
+
+
+class _Surfaces:
+    """Per-triangle material indices (and plant organ / leaf ids) of a scene's geoms."""
+
+    def __init__(self, scene: SensorScene, materials: Mapping[str, Material] | None,
+                 leaf_materials: Sequence[Material] | None) -> None:
+        from twin.spectra.materials import get_material
+
+        model = scene.model
+        keys: dict[int, str] = {}
+        for g in np.asarray(scene.sensor_geoms, dtype=np.int64):
+            key = scene.geom_material.get(int(g))
+            if key is None:
+                raise RenderError(f"sensor geom {int(g)} has no entry in scene.geom_material; "
+                                  "every geom the cameras see needs a material key")
+            keys[int(g)] = key
+        names = sorted({k for k in keys.values() if k != LEAF_KEY})
+        plant_geoms = [g for g, k in keys.items() if k == LEAF_KEY]
+        plant_geom = int(getattr(scene, "plant_geom", -1))
+        if plant_geoms and plant_geoms != [plant_geom]:
+            raise RenderError(f"geoms {plant_geoms} carry material {LEAF_KEY!r} but the scene's "
+                              f"plant_geom is {plant_geom}: only the plant surface may")
+        mats: list[Material] = []
+        for name in names:
+            mats.append(materials[name] if materials is not None and name in materials
+                        else get_material(name))
+        self.geom_surface = np.full(model.ngeom, -1, np.int32)
+        for g, k in keys.items():
+            if k != LEAF_KEY:
+                self.geom_surface[g] = names.index(k)
+        self.plant_geom = plant_geom if plant_geoms else -1
+        n_plant = 0
+        if self.plant_geom >= 0:
+            mesh = scene.plant.mesh  # type: ignore[attr-defined]
+            organ = np.asarray(mesh.organ, dtype=np.int32)
+            leaf = np.asarray(mesh.leaf_id, dtype=np.int32)
+            n_plant = organ.shape[0]
+            leaves = (list(leaf_materials) if leaf_materials is not None
+                      else _leaf_materials(scene.plant))
+            if leaf.max(initial=-1) >= len(leaves):
+                raise RenderError(f"the plant mesh uses leaf id {int(leaf.max())} but only "
+                                  f"{len(leaves)} leaf materials exist")
+            if "stem" not in names:
+                names.append("stem")
+                mats.append(materials["stem"] if materials is not None and "stem" in materials
+                            else get_material("stem"))
+            stem = names.index("stem")
+            base = len(names)
+            names.extend(f"leaf/{i}" for i in range(len(leaves)))
+            mats.extend(leaves)
+            self.plant_tri_surface = np.where(organ == 2, base + leaf, stem).astype(np.int32)
+            self.plant_organ = organ
+            self.plant_leaf = leaf.copy()
+        else:
+            self.plant_tri_surface = np.zeros(0, np.int32)
+            self.plant_organ = np.zeros(0, np.int32)
+            self.plant_leaf = np.zeros(0, np.int32)
+        self.n_plant_tris = n_plant
+        self.names = tuple(names)
+        self.materials = tuple(mats)
+        self.transmissive = np.array([not m.opaque for m in mats], dtype=bool)
+        self.specular = np.array([m.specular for m in mats], dtype=np.float32)
+        self.ground_geoms = np.array(sorted(g for g, k in keys.items() if k == GROUND_KEY),
+                                     dtype=np.int32)
+
+    def of(self, tris: TriangleSet) -> tuple[NDArray[np.int32], NDArray[np.int32],
+                                             NDArray[np.int32]]:
+        """(surface, organ, leaf) per triangle of ``tris``."""
+        surf = self.geom_surface[tris.geom].copy()
+        organ = np.full(tris.n_triangles, -1, np.int32)
+        leaf = np.full(tris.n_triangles, -1, np.int32)
+        if self.plant_geom >= 0:
+            p = tris.geom == self.plant_geom
+            loc = tris.local[p]
+            if loc.size and loc.max() >= self.n_plant_tris:
+                raise RenderError(f"the plant geom has {loc.max() + 1}+ faces but the plant mesh "
+                                  f"{self.n_plant_tris}: they must correspond in order")
+            surf[p] = self.plant_tri_surface[loc]
+            organ[p] = self.plant_organ[loc]
+            leaf[p] = self.plant_leaf[loc]
+        return surf, organ, leaf
+
+
+_PLANT_TRAIT_FIELDS = ("n_structure", "cab_ug_cm2", "car_ug_cm2", "anth_ug_cm2", "cw_cm",
+                       "cm_g_cm2")
+
+
+def prospect_traits_of(leaf: object) -> object:
+    """PROSPECT-D inputs (``twin.spectra.prospect.LeafTraits``) of one ``plant.leaves[i]``.
+
+    Accepts the spectra type itself or the plant generator's per-leaf ground truth
+    (``twin.plants.LeafTraits``: n_structure, cab/car/anth [µg cm-2], cw_cm [g cm-2 of water],
+    cm_g_cm2), no brown pigment.
+    """
+    from twin.spectra.prospect import LeafTraits
+
+    if isinstance(leaf, LeafTraits):
+        return leaf
+    if all(hasattr(leaf, f) for f in _PLANT_TRAIT_FIELDS):
+        g = leaf.__getattribute__
+        return LeafTraits(n=float(g("n_structure")), cab_ug_cm2=float(g("cab_ug_cm2")),
+                          car_ug_cm2=float(g("car_ug_cm2")), anth_ug_cm2=float(g("anth_ug_cm2")),
+                          cw_g_cm2=float(g("cw_cm")), cm_g_cm2=float(g("cm_g_cm2")))
+    raise RenderError(f"a plant leaf of type {type(leaf).__name__} carries no PROSPECT-D traits "
+                      f"(need twin.spectra LeafTraits or fields {', '.join(_PLANT_TRAIT_FIELDS)})"
+                      "; pass leaf_materials instead")
+
+
+def _leaf_materials(plant: object) -> list[Material]:
+    """A PROSPECT-D material per leaf of ``plant.leaves`` (their traits), in leaf-id order."""
+    from twin.spectra.materials import leaf_material
+
+    leaves = getattr(plant, "leaves", None)
+    if leaves is None:
+        raise RenderError("the plant has no 'leaves' with PROSPECT-D traits; pass leaf_materials")
+    out = []
+    for i, leaf in enumerate(leaves):
+        lid = getattr(leaf, "leaf_id", i)
+        if lid != i:
+            raise RenderError(f"plant.leaves[{i}] has leaf_id {lid}; leaves must be in id order")
+        out.append(leaf_material(prospect_traits_of(leaf),  # type: ignore[arg-type]
+                                 name=f"leaf/{i}"))
+    return out
+
+
+class SpectralRenderer:
+    """Ray-cast renderer of one scene (see the module docstring).
+
+    ``data`` poses the static geometry once (it must hold the scene's kinematics);
+    ``materials`` overrides ``twin.spectra.materials.get_material`` per key;
+    ``leaf_materials`` overrides the plant's per-leaf PROSPECT-D materials.
+    """
+
+    def __init__(self, scene: SensorScene, data: mujoco.MjData, illumination: Illumination, *,
+                 options: RenderOptions | None = None,
+                 materials: Mapping[str, Material] | None = None,
+                 leaf_materials: Sequence[Material] | None = None) -> None:
+        self.scene = scene
+        self.options = options or RenderOptions()
+        self._surf = _Surfaces(scene, materials, leaf_materials)
+        for key, _ in self.options.oren_nayar_sigma_deg:
+            if key not in self._surf.names:
+                raise RenderError(f"Oren-Nayar material {key!r} is not in the scene; present: "
+                                  f"{', '.join(self._surf.names)}")
+        self.geometry = SceneGeometry(scene.model, data, scene.sensor_geoms, scene.moving_geoms,
+                                      self.options.max_edge_m)
+        self.caster = RayCaster(self.geometry.static)
+        static = self.geometry.static
+        self._static_surface, self._static_organ, self._static_leaf = self._surf.of(static)
+        two_sided = self._surf.transmissive[self._static_surface] \
+            if static.n_triangles else np.zeros(0, bool)
+        self.bake = bake_visibility(self.caster, static, ground_geoms=self._surf.ground_geoms,
+                                    two_sided_tris=two_sided,
+                                    n_directions=self.options.sky_directions)
+        self._tables: dict[str, tuple[ChannelSet, F32]] = {}
+        self._rays_cache: dict[tuple, F32] = {}
+        self.last_timings: dict[str, float] = {}
+        """Seconds per stage of the last :meth:`render` (for ``twin bench render``)."""
+        self.set_illumination(illumination)
+
+    # ------------------------------------------------------------------ configuration
+
+    @property
+    def surface_names(self) -> tuple[str, ...]:
+        """Surface keys indexed by :attr:`RenderResult.surface` ("leaf/<i>" for leaves)."""
+        return self._surf.names
+
+    @property
+    def materials(self) -> tuple[Material, ...]:
+        return self._surf.materials
+
+    @property
+    def illumination(self) -> Illumination:
+        return self._illum
+
+    def set_illumination(self, illumination: Illumination) -> None:
+        """Change sun/sky: recompute the visibility fractions and coefficient tables."""
+        self._illum = illumination
+        self._sky_weight = illumination.sky_weight(self.bake.directions)
+        vis: VertexVisibility = visibility_fractions(self.bake, self.geometry.static,
+                                                     self._sky_weight)
+        # per vertex: sky on sides 0 (+n) and 1 (-n), ground on sides 0 and 1
+        self._vis = np.ascontiguousarray(np.concatenate([vis.sky, vis.ground], axis=1))
+        self._tables.clear()
+
+    def _table(self, channels: ChannelSet) -> F32:
+        cached = self._tables.get(channels.name)
+        if cached is not None and (cached[0] is channels
+                                   or np.array_equal(cached[0].weights, channels.weights)):
+            return cached[1]
+        table = coefficient_table(self._surf.materials, self._illum, channels)
+        self._tables[channels.name] = (channels, table)
+        return table
+
+    # ------------------------------------------------------------------ rendering
+
+    def update_moving(self, data: mujoco.MjData) -> None:
+        """Re-pose the moving geoms (arm, sensor head) from ``data``."""
+        moving = self.geometry.moving(data)
+        self.caster.set_moving(moving)
+        self._moving_surface, self._moving_organ, self._moving_leaf = self._surf.of(moving)
+
+    def render(self, data: mujoco.MjData, world_T_cam: Pose, intrinsics: CameraIntrinsics,
+               channels: ChannelSet, *, irradiance_scale: float = 1.0) -> RenderResult:
+        """Render ``channels`` from a pinhole camera at ``world_T_cam`` (OpenCV frame).
+
+        ``irradiance_scale`` multiplies sun and sky alike (the light drift m(t)).
+        """
+        if not (np.isfinite(irradiance_scale) and irradiance_scale >= 0):
+            raise ValueError(f"irradiance_scale must be finite and ≥ 0, got {irradiance_scale}")
+        lap = _Laps()
+        self.update_moving(data)
+        lap("moving geometry")
+        rot = world_T_cam.rotation.astype(np.float32)
+        origin = world_T_cam.translation.astype(np.float32)
+        cam_dirs = self._pixel_rays(intrinsics)
+        dirs = cam_dirs @ rot.T
+        near = np.float32(self.options.near_m)
+        mask = self.caster.moving_mask_from_point(origin, rot[:, 2], dirs, float(near))
+        lap("ray setup")
+        hits = self.caster.cast(origin + near * dirs, dirs, moving_mask=mask, laps=lap)
+        if near > 0:
+            hits = replace(hits, t=hits.t + near)
+        self._check_inside(hits, world_T_cam)
+        n = len(hits)
+        surface = np.full(n, -1, np.int32)
+        organ = np.full(n, -1, np.int32)
+        leaf = np.full(n, -1, np.int32)
+        for code, (s_arr, o_arr, l_arr) in ((STATIC, (self._static_surface, self._static_organ,
+                                                      self._static_leaf)),
+                                            (MOVING, (self._moving_surface, self._moving_organ,
+                                                      self._moving_leaf))):
+            sel = np.nonzero(hits.part == code)[0]
+            if sel.size:
+                tri = np.take(hits.tri, sel)
+                surface[sel] = np.take(s_arr, tri)
+                organ[sel] = np.take(o_arr, tri)
+                leaf[sel] = np.take(l_arr, tri)
+        table = self._table(channels)
+        c = channels.n_channels
+        hi = np.nonzero(hits.hit)[0]
+        full = hi.size == n
+        surf_hi = surface if full else np.take(surface, hi)
+        lap("hit bookkeeping")
+        terms, sun_vis = self._terms(hits, hi, surf_hi, origin, lap)
+        if full:
+            radiance = shade(terms, surf_hi, table)
+        else:
+            radiance = np.empty((c, n), np.float32)
+            radiance[:, hi] = shade(terms, surf_hi, table)
+            miss = np.nonzero(~hits.hit)[0]
+            radiance[:, miss] = sky_and_ground_radiance(
+                self._illum, channels, np.take(dirs, miss, axis=0)).T
+        if irradiance_scale != 1.0:
+            radiance *= np.float32(irradiance_scale)
+        if full:
+            sun_visible = sun_vis
+        else:
+            sun_visible = np.zeros(n, bool)
+            sun_visible[hi] = sun_vis
+        lap("shade")
+        self.last_timings = lap.laps
+        h, w = intrinsics.height, intrinsics.width
+        return RenderResult(
+            radiance=radiance.reshape(c, h, w), depth_m=hits.t.reshape(h, w), hits=hits,
+            surface=surface, organ=organ, leaf=leaf, sun_visible=sun_visible,
+            intrinsics=intrinsics, world_T_cam=world_T_cam)
+
+    def _pixel_rays(self, intrinsics: CameraIntrinsics) -> F32:
+        """Cached z = 1 pixel directions (H·W, 3) of a camera, camera frame."""
+        key = (intrinsics.width, intrinsics.height, intrinsics.fx, intrinsics.fy,
+               intrinsics.cx, intrinsics.cy)
+        cached = self._rays_cache.get(key)
+        if cached is None:
+            cached = pixel_directions(intrinsics)
+            self._rays_cache = {key: cached, **dict(list(self._rays_cache.items())[-3:])}
+        return cached
+
+    def _check_inside(self, hits: Hits, world_T_cam: Pose) -> None:
+        inside = hits.hit & hits.closed & ~hits.front
+        frac = float(inside.mean()) if len(hits) else 0.0
+        if frac > self.options.inside_fraction:
+            g = int(np.bincount(hits.geom[inside]).argmax())
+            import mujoco
+
+            name = mujoco.mj_id2name(self.scene.model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+            raise RenderError(f"the camera at {np.round(world_T_cam.translation, 4).tolist()} m "
+                              f"is inside geom {g} {name!r}: {frac:.0%} of its rays hit the "
+                              "inside of a closed surface; move the camera out of the solid")
+
+    def _vertex_visibility(self, static_tris: NDArray[np.integer]) -> F32:
+        """(n_vertices, 4) [sky +n, sky -n, ground +n, ground -n] visibility of the static
+        vertices: the bake, with the moving geometry's sky occlusion for visible vertices.
+
+        Vertices where the moving geoms' bounding spheres may subtend at least
+        ``moving_sky_min_fraction`` of a hemisphere are grouped by cells of
+        ``moving_sky_cell_m`` and by the dominant axis of their normal; one representative
+        per group is re-cast against the moving geometry and its ratio scales the group.
+        """
+        base = self._vis
+        moving = self.caster.moving
+        if not self.options.moving_sky_occlusion or moving.n_triangles == 0 \
+                or len(static_tris) == 0:
+            return base
+        static = self.geometry.static
+        corner = np.take(static.faces, static_tris, axis=0).ravel()
+        ids = np.flatnonzero(np.bincount(corner, minlength=static.vertices.shape[0]))
+        pts = np.take(static.vertices, ids, axis=0).astype(np.float64)
+        share = np.zeros(ids.size)
+        for c, r in self._moving_spheres():
+            d2 = np.maximum(np.sum((pts - c) ** 2, axis=1), r * r)
+            share += 0.5 * r * r / d2  # ≈ Ω/(2π) of a sphere seen from afar, 0.5 at contact
+        sel = share >= self.options.moving_sky_min_fraction
+        near = ids[sel]
+        if near.size == 0:
+            return base
+        nrm = np.take(static.vertex_normals, near, axis=0)
+        axis = np.argmax(np.abs(nrm), axis=1)
+        sign = np.take_along_axis(nrm, axis[:, None], axis=1)[:, 0] > 0
+        cell = np.floor(pts[sel] / self.options.moving_sky_cell_m).astype(np.int64)
+        key = np.concatenate([cell, (2 * axis + sign)[:, None]], axis=1)
+        _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        ratio_s, ratio_g = moving_occlusion_ratios(self.bake, static, self.caster, near[first],
+                                                   self._sky_weight,
+                                                   stride=self.options.moving_sky_stride)
+        out = base.copy()
+        inverse = inverse.reshape(-1)
+        out[near] *= np.concatenate([ratio_s, ratio_g], axis=1)[inverse]
+        return out
+
+    def _moving_spheres(self) -> list[tuple[NDArray[np.float64], float]]:
+        """Bounding sphere (centre [m], radius [m]) of each moving geom as posed now."""
+        mv = self.caster.moving
+        out = []
+        order = np.argsort(mv.geom, kind="stable")
+        g_sorted = mv.geom[order]
+        starts = np.flatnonzero(np.r_[True, g_sorted[1:] != g_sorted[:-1]])
+        for a, b in zip(starts, np.r_[starts[1:], g_sorted.size], strict=True):
+            v = mv.vertices[np.unique(mv.faces[order[a:b]])].astype(np.float64)
+            c = 0.5 * (v.min(axis=0) + v.max(axis=0))
+            out.append((c, float(np.max(np.linalg.norm(v - c, axis=1)))))
+        return out
+
+    def _terms(self, hits: Hits, idx: NDArray[np.int64], surface: NDArray[np.int32],
+               camera_origin: NDArray, lap: _Laps) -> tuple[F32, NDArray[np.bool_]]:
+        """(K, 7) geometric terms of the hit pixels ``idx`` and their sun visibility.
+
+        Columns: direct (lit viewer side), sky, ground (viewer side), direct, sky, ground (far
+        side, weighted by T), specular lobe; see :mod:`twin.sensors.illumination`.
+        """
+        k = idx.size
+        terms = np.zeros((k, N_TERMS), np.float32)
+        if k == 0:
+            return terms, np.zeros(0, bool)
+        s = self._illum.sun_dir_world.astype(np.float32)
+        full = k == len(hits)  # every ray hit: no gathers needed
+
+        def sub(a: NDArray) -> NDArray:
+            return a if full else np.take(a, idx, axis=0)
+
+        n_s, n_f, p, front = sub(hits.normal), sub(hits.face_normal), sub(hits.points), \
+            sub(hits.front)
+        cf = n_f @ s
+        cs = cf if hits.normal is hits.face_normal else n_s @ s
+        trans = np.take(self._surf.transmissive, surface)
+        lit = cf > 0
+        # the sun reaches the viewer's side (cos > 0 there) or, through a leaf, the far side
+        need = np.where(lit, cs > 0, trans & (cs < 0))
+        sun_vis = np.zeros(k, bool)
+        ni = np.nonzero(need)[0]
+        lap("terms: cosines")
+        if ni.size:
+            off = np.where(np.take(lit, ni), np.float32(self.options.shadow_offset_m),
+                           np.float32(-self.options.shadow_offset_m))
+            o = np.take(n_f, ni, axis=0) * off[:, None]
+            o += np.take(p, ni, axis=0)
+            mm = self.caster.moving_mask_parallel(o, s)
+            lap("terms: shadow setup")
+            sun_vis[ni] = ~self.caster.occluded(o, np.broadcast_to(s, o.shape), moving_mask=mm)
+            lap("embree shadow rays")
+        g_dir = np.abs(cs) * sun_vis
+        terms[:, 0] = np.where(lit, g_dir, np.float32(0.0))
+        terms[:, 3] = np.where(lit, np.float32(0.0), g_dir)
+        # sky and ground visibility: baked per vertex (static), 1 on moving geometry
+        vis = np.ones((k, 4), np.float32)  # sky view, sky far, ground view, ground far
+        part = sub(hits.part)
+        st = np.nonzero(part == STATIC)[0]
+        if st.size:
+            ist = st if full else np.take(idx, st)
+            tri = np.take(hits.tri, ist)
+            seen = np.flatnonzero(np.bincount(tri, minlength=self.geometry.static.n_triangles))
+            lap("terms: direct")
+            packed = self._vertex_visibility(seen)
+            lap("moving sky occlusion")
+            corners = np.take(self.geometry.static.faces, tri, axis=0).ravel()
+            per = np.einsum("nkj,nk->nj", np.take(packed, corners, axis=0).reshape(-1, 3, 4),
+                            np.take(hits.bary, ist, axis=0))
+            fr = np.take(front, st)[:, None]
+            vis[st] = np.where(fr, per, per[:, [1, 0, 3, 2]])  # side 0 is the vertex normal's
+        lap("terms: visibility")
+        if self._illum.sky == "isotropic":
+            nz = n_s[:, 2]
+            up = np.float32(0.5) * (np.float32(1.0) + nz)  # F_sky(n) = F_ground(-n)
+            down = np.float32(1.0) - up  # F_ground(n) = F_sky(-n)
+            terms[:, 1] = up * vis[:, 0]
+            terms[:, 2] = down * vis[:, 2]
+            ti = np.nonzero(trans)[0]
+            if ti.size:
+                terms[ti, 4] = np.take(down, ti) * np.take(vis[:, 1], ti)
+                terms[ti, 5] = np.take(up, ti) * np.take(vis[:, 3], ti)
+        else:
+            terms[:, 1] = self._illum.sky_factor(n_s) * vis[:, 0]
+            terms[:, 2] = self._illum.ground_factor(n_s) * vis[:, 2]
+            ti = np.nonzero(trans)[0]
+            if ti.size:
+                back = -np.take(n_s, ti, axis=0)
+                terms[ti, 4] = self._illum.sky_factor(back) * np.take(vis[:, 1], ti)
+                terms[ti, 5] = self._illum.ground_factor(back) * np.take(vis[:, 3], ti)
+
+        def view_of(rows: NDArray[np.int64]) -> NDArray[np.float64]:
+            v = np.asarray(camera_origin, np.float64) - np.take(p, rows, axis=0)
+            return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+        if np.any(self._surf.specular > 0):
+            spec = np.nonzero((np.take(self._surf.specular, surface) > 0) & lit & sun_vis)[0]
+            if spec.size:
+                ns = np.take(n_s, spec, axis=0).astype(np.float64)
+                lobe = blinn_phong_lobe(ns, s.astype(np.float64), view_of(spec),
+                                        self.options.specular_exponent)
+                terms[spec, 6] = lobe * np.maximum(np.take(cs, spec), 0.0)
+        for key, sigma in self.options.oren_nayar_sigma_deg:
+            on = np.nonzero(surface == self._surf.names.index(key))[0]
+            if on.size:
+                terms[on, 0] *= oren_nayar_factor(np.take(n_s, on, axis=0).astype(np.float64),
+                                                  s.astype(np.float64), view_of(on),
+                                                  float(np.radians(sigma)))
+        lap("terms: sky and lobes")
+        return terms, sun_vis
