@@ -66,6 +66,20 @@ def test_pixel_noise_mean_and_variance_follow_the_model() -> None:
     assert model.to_dn(np.array([1e9]))[0] == model.max_dn == 4095
 
 
+@pytest.mark.parametrize("mean_e", [0.05, 4.0, 300.0, 5000.0])
+def test_shot_noise_is_poisson_in_every_regime(mean_e: float) -> None:
+    """Inversion (μ < 30), numpy Poisson (μ < 1000) and Gaussian N(μ, μ) draws: mean = var = μ
+    without read noise; exact Poisson below 1000 e- (P(0) = exp(-μ))."""
+    model = PixelNoiseModel(read_noise_e=0.0, dark_current_e_s=0.0, full_well_e=1e5,
+                            bit_depth=16, black_level_dn=0.0)
+    e = model.sample_electrons(np.full(300_000, mean_e), 1e-3, frame_rng(1, 2, "shot"))
+    assert e.mean() == pytest.approx(mean_e, rel=0.01 if mean_e > 1 else 0.03)
+    assert e.var() == pytest.approx(mean_e, rel=0.02 if mean_e > 1 else 0.04)
+    if mean_e < 1000:
+        np.testing.assert_array_equal(e, np.rint(e))  # integer counts
+        assert np.mean(e == 0) == pytest.approx(np.exp(-mean_e), abs=3e-3)
+
+
 def test_frame_streams_are_deterministic_and_independent() -> None:
     a = frame_rng(3, 5, "ms/light").random(4)
     np.testing.assert_array_equal(a, frame_rng(3, 5, "ms/light").random(4))

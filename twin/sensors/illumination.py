@@ -249,26 +249,40 @@ def oren_nayar_factor(normals: NDArray, sun_dir: NDArray, view_dirs: NDArray,
 
 
 def shade(terms: F32, surface: NDArray[np.integer], table: F32) -> F32:
-    """(C, N) radiance from geometric terms (N, 7) and each pixel's surface index (N,).
+    """(C, N) radiance from geometric terms (7, N) and each pixel's surface index (N,).
 
-    Pixels are grouped by surface (a radix sort) so each group is one small matrix product.
+    Few channels (colour): per term and channel, gather the surface's coefficient and
+    multiply-add (rows of terms that are zero everywhere are skipped). Many channels (bands):
+    pixels are grouped by surface (a radix sort) so each group is one small matrix product.
     """
-    n = terms.shape[0]
+    n = terms.shape[1]
     c = table.shape[2]
     if n == 0:
         return np.empty((c, 0), np.float32)
     kinds = np.flatnonzero(np.bincount(surface, minlength=table.shape[0]))
     if kinds.size == 1:
-        return table[kinds[0]].T @ terms.T
+        return table[kinds[0]].T @ terms
+    used = [j for j in range(terms.shape[0]) if np.any(table[kinds, j] != 0)]
+    if c * len(used) <= 24:
+        out = np.zeros((c, n), np.float32)
+        for j in used:
+            row = terms[j]
+            if not row.any():
+                continue
+            for ch in range(c):
+                coef = np.take(np.ascontiguousarray(table[:, j, ch]), surface)
+                coef *= row
+                out[ch] += coef
+        return out
     key = surface.astype(np.int16) if table.shape[0] < 2**15 else surface
     order = np.argsort(key, kind="stable")
     ks = np.take(surface, order)
-    sorted_terms = np.take(terms, order, axis=0)
+    sorted_terms = np.take(terms, order, axis=1)
     starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])
     ends = np.r_[starts[1:], n]
     out_sorted = np.empty((c, n), np.float32)
     for a, b in zip(starts, ends, strict=True):
-        np.matmul(table[ks[a]].T, sorted_terms[a:b].T, out=out_sorted[:, a:b])
+        np.matmul(table[ks[a]].T, sorted_terms[:, a:b], out=out_sorted[:, a:b])
     out = np.empty((c, n), np.float32)
     out[:, order] = out_sorted
     return out

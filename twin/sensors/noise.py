@@ -27,6 +27,11 @@ from numpy.typing import NDArray
 
 F32 = NDArray[np.float32]
 
+GAUSSIAN_SHOT_MIN_E = 1000.0
+"""Mean electrons above which shot noise is drawn as N(μ, μ) [e-]."""
+SMALL_POISSON_MAX_E = 30.0
+"""Mean electrons below which Poisson draws use exact inversion [e-]."""
+
 
 def frame_rng(seed: int, frame_index: int, stream: str) -> np.random.Generator:
     """Generator for one named random stream of one frame (``stream`` e.g. "ms/noise").
@@ -93,21 +98,45 @@ class PixelNoiseModel:
         return np.clip(e / self.gain_e_per_dn + self.black_level_dn, 0.0, self.max_dn)
 
     def sample_electrons(self, signal_e: NDArray, exposure_s: float,
-                         rng: np.random.Generator) -> NDArray[np.float64]:
-        """One noisy draw [e-]: Poisson shot noise of signal + dark, Gaussian read noise."""
-        mu = self.mean_electrons(signal_e, exposure_s)
+                         rng: np.random.Generator) -> NDArray[np.float32]:
+        """One noisy draw [e-]: shot noise of signal + dark, Gaussian read noise.
+
+        Shot noise is Poisson: drawn exactly by inversion for means below
+        :data:`SMALL_POISSON_MAX_E` (dark pixels), by ``Generator.poisson`` up to
+        :data:`GAUSSIAN_SHOT_MIN_E`, and above that as N(μ, μ) (mean and variance exact; the
+        Poisson skewness 1/√μ < 3 % there is invisible after quantisation), which lets one
+        Gaussian draw carry shot and read noise together. Same inputs and generator state,
+        same bytes.
+        """
+        mu = self.mean_electrons(signal_e, exposure_s).astype(np.float32)
         if np.any(mu < 0) or not np.all(np.isfinite(mu)):
             raise ValueError("mean electrons must be finite and ≥ 0")
-        e = rng.poisson(mu).astype(np.float64)
-        if self.read_noise_e > 0:
-            e += rng.normal(0.0, self.read_noise_e, size=e.shape)
-        return e
+        flat = mu.reshape(-1)
+        z = rng.standard_normal(flat.size, dtype=np.float32)
+        read2 = np.float32(self.read_noise_e ** 2)
+        big = flat >= GAUSSIAN_SHOT_MIN_E
+        out = np.empty_like(flat)
+        out[big] = flat[big] + z[big] * np.sqrt(flat[big] + read2)
+        rest = np.nonzero(~big)[0]
+        if rest.size:
+            lam = flat[rest]
+            counts = np.empty(rest.size, np.float32)
+            small = lam < SMALL_POISSON_MAX_E
+            counts[small] = _poisson_by_inversion(lam[small].astype(np.float64), rng)
+            mid = ~small
+            if np.any(mid):
+                counts[mid] = rng.poisson(lam[mid].astype(np.float64))
+            out[rest] = counts + z[rest] * np.float32(self.read_noise_e)
+        return out.reshape(mu.shape)
 
     def to_dn(self, electrons: NDArray) -> NDArray[np.uint16]:
         """Electrons → DN: full-well clip, gain, black level, rounding, ADC clip."""
-        e = np.minimum(np.asarray(electrons, dtype=np.float64), self.full_well_e)
-        dn = np.rint(e / self.gain_e_per_dn + self.black_level_dn)
-        return np.clip(dn, 0, self.max_dn).astype(np.uint16)
+        e = np.minimum(np.asarray(electrons, dtype=np.float32), np.float32(self.full_well_e))
+        e *= np.float32(1.0 / self.gain_e_per_dn)
+        e += np.float32(self.black_level_dn)
+        np.rint(e, out=e)
+        np.clip(e, 0, self.max_dn, out=e)
+        return e.astype(np.uint16)
 
     def capture(self, signal_e: NDArray, exposure_s: float, rng: np.random.Generator | None
                 ) -> NDArray[np.uint16]:
@@ -115,6 +144,27 @@ class PixelNoiseModel:
         if rng is None:
             return np.rint(self.expected_dn(signal_e, exposure_s)).astype(np.uint16)
         return self.to_dn(self.sample_electrons(signal_e, exposure_s, rng))
+
+
+def _poisson_by_inversion(lam: NDArray[np.float64], rng: np.random.Generator
+                          ) -> NDArray[np.float64]:
+    """Exact Poisson draws for small means λ (< ~30): one uniform u per draw, k = the least k
+    with CDF(k) ≥ u, walking the CDF only for the draws not yet placed."""
+    u = rng.random(lam.size)
+    k = np.zeros(lam.size)
+    pmf = np.exp(-lam)
+    cdf = pmf.copy()
+    todo = np.nonzero(u > cdf)[0]
+    j = 0
+    while todo.size:
+        j += 1
+        pmf[todo] *= lam[todo] / j
+        cdf[todo] += pmf[todo]
+        k[todo] = j
+        todo = todo[u[todo] > cdf[todo]]
+        if j > 1000:  # unreachable for λ < 30 (CDF reaches 1 - 1e-300 long before)
+            break
+    return k
 
 
 def depth_noise_sigma_m(z_m: NDArray, sigma_mm_at_1m: float) -> NDArray[np.float64]:

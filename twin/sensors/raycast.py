@@ -106,27 +106,40 @@ def _clip_front(corners: NDArray[np.float64], near: float) -> NDArray[np.float64
     return pts[pts[:, 2] >= near * (1.0 - 1e-9)]
 
 
+_GRID = 256
+
+
 def _in_any_box(x: NDArray, y: NDArray, boxes: NDArray,
                 ahead: tuple[NDArray, NDArray] | None = None) -> NDArray[np.bool_]:
-    """(N,) points (x, y) inside any box [x0, y0, x1, y1] (and, with ``ahead`` = (z, zmax per
-    box), z ≤ zmax). The union box is tested first, each box only on its candidates."""
+    """(N,) points (x, y) that may lie inside one of the boxes [x0, y0, x1, y1] (and, with
+    ``ahead`` = (z per point, zmax per box), have z ≤ that box's zmax).
+
+    Conservative: the boxes are rasterised onto a 256 × 256 grid over their union (a cell is
+    marked when a box touches it), so a point is kept whenever its cell is marked.
+    """
     lo = boxes[:, :2].min(axis=0)
     hi = boxes[:, 2:4].max(axis=0)
-    cand = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1])
-    if ahead is not None:
-        cand &= ahead[0] <= ahead[1].max()
-    idx = np.nonzero(cand)[0]
+    size = np.maximum(hi - lo, 1e-12) / _GRID
+    occ = np.zeros((_GRID, _GRID), dtype=bool)
+    zmax = np.full((_GRID, _GRID), -np.inf)
+    for k, b in enumerate(boxes):
+        i0, j0 = np.clip(((b[:2] - lo) / size).astype(int), 0, _GRID - 1)
+        i1, j1 = np.clip(((b[2:4] - lo) / size).astype(int), 0, _GRID - 1)
+        occ[i0:i1 + 1, j0:j1 + 1] = True
+        if ahead is not None:
+            zmax[i0:i1 + 1, j0:j1 + 1] = np.maximum(zmax[i0:i1 + 1, j0:j1 + 1], ahead[1][k])
+    inside = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1])
+    idx = np.nonzero(inside)[0]
     out = np.zeros(x.shape[0], dtype=bool)
     if idx.size == 0:
         return out
-    xc, yc = x[idx], y[idx]
-    hit = np.zeros(idx.size, dtype=bool)
-    for k, b in enumerate(boxes):
-        m = (xc >= b[0]) & (xc <= b[2]) & (yc >= b[1]) & (yc <= b[3])
-        if ahead is not None:
-            m &= ahead[0][idx] <= ahead[1][k]
-        hit |= m
-    out[idx] = hit
+    ix = np.clip(((np.take(x, idx) - lo[0]) / size[0]).astype(np.int64), 0, _GRID - 1)
+    iy = np.clip(((np.take(y, idx) - lo[1]) / size[1]).astype(np.int64), 0, _GRID - 1)
+    cell = ix * _GRID + iy
+    keep = np.take(occ.ravel(), cell)
+    if ahead is not None:
+        keep &= np.take(ahead[0], idx) <= np.take(zmax.ravel(), cell)
+    out[idx] = keep
     return out
 
 
@@ -356,6 +369,10 @@ class RayCaster:
             if sel.size:
                 occ[sel] = self._moving.occluded(rays[sel], tnear, tfar)
         return occ
+
+    def cast_static_raw(self, origins: NDArray, directions: NDArray) -> F32:
+        """Bare Embree first-hit distances against the static set only (benchmark baseline)."""
+        return self._static.cast(_rays(origins, directions))[0]
 
     def first_hit_static(self, origins: NDArray, directions: NDArray
                          ) -> tuple[F32, NDArray[np.int32]]:

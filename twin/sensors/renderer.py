@@ -80,7 +80,8 @@ class RenderOptions:
             housing's front face; nothing nearer is seen).
         moving_sky_stride: the moving geometry's sky occlusion is sampled on every k-th bake
             direction (its blocked share then scales the baked visibility).
-        moving_sky_cell_m: cell size [m] of the representatives of that test.
+        moving_sky_cell_m: smallest cell [m] of the representatives of that test (cells grow
+            with the distance to the moving geometry).
         inside_fraction: a RenderError is raised when more than this fraction of a camera's
             rays first meet the inside of a closed surface (the camera is inside a solid).
     """
@@ -473,9 +474,10 @@ class SpectralRenderer:
         vertices: the bake, with the moving geometry's sky occlusion for visible vertices.
 
         Vertices where the moving geoms' bounding spheres may subtend at least
-        ``moving_sky_min_fraction`` of a hemisphere are grouped by cells of
-        ``moving_sky_cell_m`` and by the dominant axis of their normal; one representative
-        per group is re-cast against the moving geometry and its ratio scales the group.
+        ``moving_sky_min_fraction`` of a hemisphere are grouped by cells (``moving_sky_cell_m``
+        times a power of two, about 1/8 of their distance to the moving geometry) and by the
+        dominant axis of their normal; one representative per group is re-cast against the
+        moving geometry and its ratio scales the group.
         """
         base = self._vis
         moving = self.caster.moving
@@ -487,9 +489,11 @@ class SpectralRenderer:
         ids = np.flatnonzero(np.bincount(corner, minlength=static.vertices.shape[0]))
         pts = np.take(static.vertices, ids, axis=0).astype(np.float64)
         share = np.zeros(ids.size)
+        dist = np.full(ids.size, np.inf)
         for c, r in self._moving_spheres():
             d2 = np.maximum(np.sum((pts - c) ** 2, axis=1), r * r)
             share += 0.5 * r * r / d2  # ≈ Ω/(2π) of a sphere seen from afar, 0.5 at contact
+            dist = np.minimum(dist, np.sqrt(d2) - r)
         sel = share >= self.options.moving_sky_min_fraction
         near = ids[sel]
         if near.size == 0:
@@ -497,8 +501,13 @@ class SpectralRenderer:
         nrm = np.take(static.vertex_normals, near, axis=0)
         axis = np.argmax(np.abs(nrm), axis=1)
         sign = np.take_along_axis(nrm, axis[:, None], axis=1)[:, 0] > 0
-        cell = np.floor(pts[sel] / self.options.moving_sky_cell_m).astype(np.int64)
-        key = np.concatenate([cell, (2 * axis + sign)[:, None]], axis=1)
+        # the arm's sky shadow blurs with distance: cells of ~1/8 of the distance to it,
+        # in powers of two of moving_sky_cell_m
+        c0 = self.options.moving_sky_cell_m
+        level = np.clip(np.floor(np.log2(np.maximum(dist[sel], c0) / (8.0 * c0))), 0, 8)
+        cell = np.floor(pts[sel] / (c0 * 2.0 ** level)[:, None]).astype(np.int64)
+        key = np.concatenate([cell, (2 * axis + sign)[:, None], level[:, None].astype(np.int64)],
+                             axis=1)
         _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
         ratio_s, ratio_g = moving_occlusion_ratios(self.bake, static, self.caster, near[first],
                                                    self._sky_weight,
@@ -523,13 +532,13 @@ class SpectralRenderer:
 
     def _terms(self, hits: Hits, idx: NDArray[np.int64], surface: NDArray[np.int32],
                camera_origin: NDArray, lap: _Laps) -> tuple[F32, NDArray[np.bool_]]:
-        """(K, 7) geometric terms of the hit pixels ``idx`` and their sun visibility.
+        """(7, K) geometric terms of the hit pixels ``idx`` and their sun visibility.
 
-        Columns: direct (lit viewer side), sky, ground (viewer side), direct, sky, ground (far
+        Rows: direct (lit viewer side), sky, ground (viewer side), direct, sky, ground (far
         side, weighted by T), specular lobe; see :mod:`twin.sensors.illumination`.
         """
         k = idx.size
-        terms = np.zeros((k, N_TERMS), np.float32)
+        terms = np.zeros((N_TERMS, k), np.float32)
         if k == 0:
             return terms, np.zeros(0, bool)
         s = self._illum.sun_dir_world.astype(np.float32)
@@ -543,26 +552,36 @@ class SpectralRenderer:
         cf = n_f @ s
         cs = cf if hits.normal is hits.face_normal else n_s @ s
         trans = np.take(self._surf.transmissive, surface)
+        any_trans = bool(np.any(trans))
         lit = cf > 0
         # the sun reaches the viewer's side (cos > 0 there) or, through a leaf, the far side
-        need = np.where(lit, cs > 0, trans & (cs < 0))
+        need = lit & (cs > 0)
+        if any_trans:
+            need |= ~lit & trans & (cs < 0)
         sun_vis = np.zeros(k, bool)
         ni = np.nonzero(need)[0]
         lap("terms: cosines")
         if ni.size:
-            off = np.where(np.take(lit, ni), np.float32(self.options.shadow_offset_m),
-                           np.float32(-self.options.shadow_offset_m))
-            o = np.take(n_f, ni, axis=0) * off[:, None]
+            eps = np.float32(self.options.shadow_offset_m)
+            off = np.take(cf, ni)
+            off = np.copysign(eps, off)
+            o = np.take(n_f, ni, axis=0)
+            o *= off[:, None]
             o += np.take(p, ni, axis=0)
             mm = self.caster.moving_mask_parallel(o, s)
             lap("terms: shadow setup")
             sun_vis[ni] = ~self.caster.occluded(o, np.broadcast_to(s, o.shape), moving_mask=mm)
             lap("embree shadow rays")
-        g_dir = np.abs(cs) * sun_vis
-        terms[:, 0] = np.where(lit, g_dir, np.float32(0.0))
-        terms[:, 3] = np.where(lit, np.float32(0.0), g_dir)
-        # sky and ground visibility: baked per vertex (static), 1 on moving geometry
-        vis = np.ones((k, 4), np.float32)  # sky view, sky far, ground view, ground far
+        g_dir = np.abs(cs)
+        g_dir *= sun_vis
+        np.multiply(g_dir, lit, out=terms[0])
+        if any_trans:
+            np.multiply(g_dir, ~lit, out=terms[3])
+        # sky and ground visibility: baked per vertex (static), 1 on moving geometry;
+        # opaque surfaces were baked on their +n side (side 0), leaves on both sides
+        vis_sky = np.ones(k, np.float32)
+        vis_gnd = np.ones(k, np.float32)
+        far_sky = far_gnd = None
         part = sub(hits.part)
         st = np.nonzero(part == STATIC)[0]
         if st.size:
@@ -573,29 +592,51 @@ class SpectralRenderer:
             packed = self._vertex_visibility(seen)
             lap("moving sky occlusion")
             corners = np.take(self.geometry.static.faces, tri, axis=0).ravel()
-            per = np.einsum("nkj,nk->nj", np.take(packed, corners, axis=0).reshape(-1, 3, 4),
-                            np.take(hits.bary, ist, axis=0))
-            fr = np.take(front, st)[:, None]
-            vis[st] = np.where(fr, per, per[:, [1, 0, 3, 2]])  # side 0 is the vertex normal's
+            b = np.take(hits.bary, ist, axis=0)
+            tr_st = np.take(trans, st)
+            op = np.nonzero(~tr_st)[0]
+            if op.size:
+                side0 = np.take(packed[:, [0, 2]], corners.reshape(-1, 3)[op].ravel(), axis=0)
+                per = np.einsum("nkj,nk->jn", side0.reshape(-1, 3, 2), np.take(b, op, axis=0))
+                rows = np.take(st, op)
+                vis_sky[rows] = per[0]
+                vis_gnd[rows] = per[1]
+            lv = np.nonzero(tr_st)[0]
+            if lv.size:
+                both = np.take(packed, corners.reshape(-1, 3)[lv].ravel(), axis=0)
+                per = np.einsum("nkj,nk->nj", both.reshape(-1, 3, 4), np.take(b, lv, axis=0))
+                back = ~np.take(front, np.take(st, lv))  # viewer on side 1: swap the sides
+                per[back] = per[back][:, [1, 0, 3, 2]]
+                rows = np.take(st, lv)
+                vis_sky[rows] = per[:, 0]
+                vis_gnd[rows] = per[:, 2]
+                far_sky = np.ones(k, np.float32)
+                far_gnd = np.ones(k, np.float32)
+                far_sky[rows] = per[:, 1]
+                far_gnd[rows] = per[:, 3]
         lap("terms: visibility")
         if self._illum.sky == "isotropic":
-            nz = n_s[:, 2]
-            up = np.float32(0.5) * (np.float32(1.0) + nz)  # F_sky(n) = F_ground(-n)
+            up = n_s[:, 2] + np.float32(1.0)
+            up *= np.float32(0.5)  # F_sky(n) = F_ground(-n) = (1 + n_z)/2
             down = np.float32(1.0) - up  # F_ground(n) = F_sky(-n)
-            terms[:, 1] = up * vis[:, 0]
-            terms[:, 2] = down * vis[:, 2]
-            ti = np.nonzero(trans)[0]
-            if ti.size:
-                terms[ti, 4] = np.take(down, ti) * np.take(vis[:, 1], ti)
-                terms[ti, 5] = np.take(up, ti) * np.take(vis[:, 3], ti)
+            np.multiply(up, vis_sky, out=terms[1])
+            np.multiply(down, vis_gnd, out=terms[2])
+            f_sky_back, f_gnd_back = down, up
         else:
-            terms[:, 1] = self._illum.sky_factor(n_s) * vis[:, 0]
-            terms[:, 2] = self._illum.ground_factor(n_s) * vis[:, 2]
+            np.multiply(self._illum.sky_factor(n_s), vis_sky, out=terms[1])
+            np.multiply(self._illum.ground_factor(n_s), vis_gnd, out=terms[2])
+            f_sky_back = f_gnd_back = None
+        if any_trans:
             ti = np.nonzero(trans)[0]
-            if ti.size:
-                back = -np.take(n_s, ti, axis=0)
-                terms[ti, 4] = self._illum.sky_factor(back) * np.take(vis[:, 1], ti)
-                terms[ti, 5] = self._illum.ground_factor(back) * np.take(vis[:, 3], ti)
+            fs = np.ones(k, np.float32) if far_sky is None else far_sky
+            fg = np.ones(k, np.float32) if far_gnd is None else far_gnd
+            if f_sky_back is None or f_gnd_back is None:
+                back_n = -np.take(n_s, ti, axis=0)
+                terms[4, ti] = self._illum.sky_factor(back_n) * np.take(fs, ti)
+                terms[5, ti] = self._illum.ground_factor(back_n) * np.take(fg, ti)
+            else:
+                terms[4, ti] = np.take(f_sky_back, ti) * np.take(fs, ti)
+                terms[5, ti] = np.take(f_gnd_back, ti) * np.take(fg, ti)
 
         def view_of(rows: NDArray[np.int64]) -> NDArray[np.float64]:
             v = np.asarray(camera_origin, np.float64) - np.take(p, rows, axis=0)
@@ -607,11 +648,11 @@ class SpectralRenderer:
                 ns = np.take(n_s, spec, axis=0).astype(np.float64)
                 lobe = blinn_phong_lobe(ns, s.astype(np.float64), view_of(spec),
                                         self.options.specular_exponent)
-                terms[spec, 6] = lobe * np.maximum(np.take(cs, spec), 0.0)
+                terms[6, spec] = lobe * np.maximum(np.take(cs, spec), 0.0)
         for key, sigma in self.options.oren_nayar_sigma_deg:
             on = np.nonzero(surface == self._surf.names.index(key))[0]
             if on.size:
-                terms[on, 0] *= oren_nayar_factor(np.take(n_s, on, axis=0).astype(np.float64),
+                terms[0, on] *= oren_nayar_factor(np.take(n_s, on, axis=0).astype(np.float64),
                                                   s.astype(np.float64), view_of(on),
                                                   float(np.radians(sigma)))
         lap("terms: sky and lobes")
