@@ -13,14 +13,17 @@ import pytest
 
 from algorithms.kinematics.ur_dh import fk
 from algorithms.kinematics.ur_ik import ik_all
-from algorithms.motion import seed_ompl, set_ompl_log_level
+from algorithms.motion import PlanningFailure, seed_ompl, set_ompl_log_level
 from twin.config import load_scenario
 from twin.errors import PlanningError
 from twin.outputs import read_png
-from twin.pipeline.planning import RGBD_T_TCP, PlanningWorld
+from twin.pipeline.planning import RGBD_T_TCP, PlanningWorld, ViewpointIK
 from twin.pipeline.reference_views import (
+    CONNECT_QUICK_S,
     REFERENCE_ELEVATIONS_DEG,
     SEED_REACHABLE_VIEWS,
+    ReferenceView,
+    connected_reference_views,
     hemisphere_centre_base,
     plot_fitness_curves,
     plot_reference_views,
@@ -251,3 +254,42 @@ def test_figures_are_written(tmp_path, scene, split) -> None:
 
 def test_default_rings_constant() -> None:
     assert REFERENCE_ELEVATIONS_DEG == (15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
+
+
+class _WallPlanner:
+    """Joint 0 has a wall at 2 rad: no path crosses it; a quick attempt only joins
+    configurations within 0.6 rad, a full attempt any two on the same side."""
+
+    def __init__(self) -> None:
+        self.calls: list[float] = []
+
+    def plan(self, a, b, *, time_limit_s: float, simplify: bool = True):
+        self.calls.append(time_limit_s)
+        if (a[0] < 2.0) != (b[0] < 2.0):
+            raise PlanningFailure("timeout", "wall")
+        if time_limit_s <= CONNECT_QUICK_S and abs(a[0] - b[0]) > 0.6:
+            raise PlanningFailure("timeout", "too far for a quick try")
+        return object()
+
+
+def _view(vp, q0s):
+    q = np.zeros((len(q0s), 6))
+    q[:, 0] = q0s
+    return ReferenceView(vp, ViewpointIK(vp.pose, q))
+
+
+def test_connectivity_keeps_exactly_the_start_component(views) -> None:
+    # chain 0 -> 0.5 -> 1.0 -> 1.5 by quick joins; -1.7 only by a full RRT attempt (no
+    # neighbour within the quick radius); 2.5 and 3.0 lie beyond the wall
+    vs = [_view(views[0], [0.5, 2.5]), _view(views[1], [1.5]), _view(views[2], [3.0]),
+          _view(views[3], [1.0]), _view(views[4], [-1.7, 2.6])]
+    planner = _WallPlanner()
+    kept, dropped = connected_reference_views(planner, vs, np.zeros(6))
+    assert [v.viewpoint for v in kept] == [views[0], views[1], views[3], views[4]]
+    assert [v.viewpoint for v in dropped] == [views[2]]
+    assert "connected" in dropped[0].reason and len(dropped[0].configurations) == 0
+    kept_q0 = [v.configurations[:, 0].tolist() for v in kept]
+    assert kept_q0 == [[0.5], [1.5], [1.0], [-1.7]]
+    # one full attempt per component beyond the wall ({2.5, 2.6, 3.0} joined by quick tries)
+    # and one that reached -1.7
+    assert sum(t > CONNECT_QUICK_S for t in planner.calls) <= 3

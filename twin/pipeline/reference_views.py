@@ -50,6 +50,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.motion import JointSpacePlanner, PlanningFailure
 from algorithms.nbv import Viewpoint, viewpoint_on_hemisphere
 from algorithms.ordering import (
     MAX_EXACT_VIEWPOINTS,
@@ -80,6 +81,14 @@ SEED_HPSO_ITERATIONS = 5000
 #: The orderings the experiment compares: name -> :data:`twin.pipeline.tour.OrderingMethod`.
 #: ``"hpso"`` runs ``cfg.hpso_iterations``; ``"hpso_seed"`` the seed's 5000 (figure).
 EXPERIMENT_METHODS: tuple[str, ...] = ("unsorted", "nearest", "2opt", "hpso", "hpso_seed")
+#: RRT time the connectivity check gives each unreached component [s].
+CONNECT_TIME_S = 0.1
+#: Time limit of the quick neighbour connections of the connectivity check [s].
+CONNECT_QUICK_S = 0.005
+#: Nearest configurations each configuration is tried against in the connectivity check.
+CONNECT_NEIGHBOURS = 8
+#: Largest joint distance of a quick neighbour connection in the connectivity check [rad].
+CONNECT_RADIUS_RAD = 1.5
 #: Random-start 2-opt runs that :func:`best_known_ordering` adds to the pool.
 BEST_KNOWN_RESTARTS = 16
 _ANGLE_TOL_DEG = 1e-9
@@ -193,6 +202,110 @@ def reachable_reference_views(world: PlanningWorld, viewpoints: Sequence[Viewpoi
     return reachable, unreachable
 
 
+def connected_reference_views(planner: JointSpacePlanner, views: Sequence[ReferenceView],
+                              start_q: NDArray, *, time_limit_s: float = CONNECT_TIME_S,
+                              neighbours: int = CONNECT_NEIGHBOURS, progress: bool = False
+                              ) -> tuple[list[ReferenceView], list[ReferenceView]]:
+    """Keep the IK configurations the planner can reach from ``start_q`` [rad].
+
+    A collision-free IK configuration can lie in a pocket of free joint space that no
+    collision-free path reaches (on the default scene about a quarter of the reference views'
+    configurations, e.g. the shoulder turned to ±3 rad with the forearm folded against the
+    deck); a tour leg to it fails and is skipped. Connectivity is decided on a graph whose
+    nodes are ``start_q`` and every configuration:
+
+    1. each configuration is joined to those of its ``neighbours`` nearest nodes within
+       :data:`CONNECT_RADIUS_RAD` (joint distance) that the planner connects at once (a
+       straight motion, or RRT within :data:`CONNECT_QUICK_S`); the components are those of
+       a union-find;
+    2. every component without ``start_q`` gets one RRT(-Connect) attempt of ``time_limit_s``
+       [s] (no simplification) from the nearest node of the start's component to its own
+       nearest member, nearest components first; success merges it into the start's.
+
+    A path found once joins the whole component, so the cost is one RRT attempt per
+    unreachable pocket, not per configuration. A component not reached within the limit
+    counts as unreachable (conservative: a hard but connected pocket may be dropped).
+
+    Returns ``(kept, dropped)`` in the given order: ``kept`` views carry only their connected
+    configurations; ``dropped`` views had none (``reason`` says so). OMPL's RNG is global: the
+    caller seeds it (:func:`algorithms.motion.seed_ompl`).
+    """
+    from scipy.spatial import cKDTree
+    from tqdm import tqdm
+
+    if not (np.isfinite(time_limit_s) and time_limit_s > 0):
+        raise ValueError(f"time_limit_s = {time_limit_s}; allowed: a finite value > 0 s")
+    if neighbours < 1:
+        raise ValueError(f"neighbours = {neighbours}; allowed: >= 1")
+    owner = [(i, k) for i, v in enumerate(views) for k in range(len(v.configurations))]
+    nodes = np.vstack([np.asarray(start_q, dtype=np.float64).reshape(1, -1)]
+                      + [np.asarray(v.configurations, dtype=np.float64).reshape(-1, 6)
+                         for v in views])
+    parent = list(range(len(nodes)))
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    def joins(a: int, b: int, limit_s: float) -> bool:
+        try:
+            planner.plan(nodes[a], nodes[b], time_limit_s=limit_s, simplify=False)
+        except PlanningFailure:
+            return False
+        return True
+
+    tree = cKDTree(nodes)
+    k = min(neighbours + 1, len(nodes))
+    _, near = tree.query(nodes, k=k, distance_upper_bound=CONNECT_RADIUS_RAD)
+    near = np.asarray(near).reshape(len(nodes), k)
+    for a in tqdm(range(1, len(nodes)), desc="connectivity: neighbours", unit="config",
+                  disable=not progress):
+        for b in near[a, 1:]:
+            b = int(b)
+            if b < len(nodes) and find(a) != find(b) and joins(b, a, CONNECT_QUICK_S):
+                parent[find(a)] = find(b)
+    while True:
+        root = find(0)
+        reached = np.array([find(a) == root for a in range(len(nodes))])
+        if reached.all():
+            break
+        seen = np.flatnonzero(reached)
+        todo = np.flatnonzero(~reached)
+        d, idx = cKDTree(nodes[seen]).query(nodes[todo])
+        merged = False
+        tried: set[int] = set()
+        for j in np.argsort(d, kind="stable"):
+            target = int(todo[j])
+            comp = find(target)
+            if comp in tried:
+                continue
+            tried.add(comp)
+            if joins(int(seen[idx[j]]), target, time_limit_s):
+                parent[comp] = find(0)
+                merged = True
+                break
+        if not merged:
+            break
+    root = find(0)
+    ok = [np.zeros(len(v.configurations), dtype=bool) for v in views]
+    for node, (i, c) in enumerate(owner, start=1):
+        ok[i][c] = find(node) == root
+    kept: list[ReferenceView] = []
+    dropped: list[ReferenceView] = []
+    for v, mask in zip(views, ok, strict=True):
+        if mask.any():
+            kept.append(ReferenceView(v.viewpoint, dataclasses.replace(
+                v.ik, configurations=v.configurations[mask])))
+        else:
+            reason = (f"none of its {len(mask)} IK configurations is connected to the start "
+                      f"by the planner within {time_limit_s:g} s")
+            dropped.append(ReferenceView(v.viewpoint, dataclasses.replace(
+                v.ik, configurations=v.configurations[:0], reason=reason)))
+    return kept, dropped
+
+
 def ordering_problem(views: Sequence[ReferenceView], start_q: NDArray,
                      cfg: AcquisitionConfig) -> OrderingProblem:
     """The eq. (1) problem :func:`~twin.pipeline.tour.order_viewpoints` solves for ``views``
@@ -296,7 +409,9 @@ def run_reference_experiment(scene: Scene, views: Sequence[ReferenceView],
     occupancy and drives a fresh :class:`~twin.sim.arm.SimArm` from home at the scenario's
     joint-speed limit (1.55 rad/s). Execution times are on the sim clock [s]; planning times
     are wall time [s]. OMPL's process-global RNG is left to the caller
-    (:func:`algorithms.motion.seed_ompl`). ``progress`` shows tqdm bars.
+    (:func:`algorithms.motion.seed_ompl`). ``progress`` shows tqdm bars. Pass views filtered
+    by :func:`connected_reference_views`: a configuration the planner cannot reach from home
+    makes a leg that is skipped (``TourResult.skipped``).
     """
     from tqdm import tqdm
 
