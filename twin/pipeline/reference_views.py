@@ -504,19 +504,23 @@ def plot_reference_views(path: str | Path, reachable: Sequence[ReferenceView],
     fig = plt.figure(figsize=(6, 5.5), dpi=120)
     ax = fig.add_subplot(projection="3d")
     c = np.asarray(centre_m, dtype=np.float64)
+    everything = [v.viewpoint.position for v in [*reachable, *unreachable]]
+    z_all = np.array(everything)[:, 2] if everything else np.zeros(1)
+    z_lo, z_span = float(z_all.min()), max(float(np.ptp(z_all)), 1e-9)
     for views, colour in ((reachable, None), (unreachable, "white")):
         if not views:
             continue
         p = np.array([v.viewpoint.position for v in views])
         z = np.array([v.viewpoint.optical_axis for v in views])
-        colours = plt.cm.viridis((p[:, 2] - c[2]) / max(float(np.ptp(p[:, 2] - c[2])), 1e-9)) \
-            if colour is None else colour
+        colours = plt.cm.viridis((p[:, 2] - z_lo) / z_span) if colour is None else colour
         ax.quiver(p[:, 0], p[:, 1], p[:, 2], z[:, 0], z[:, 1], z[:, 2], length=0.06,
                   color="0.3", lw=0.6)
         ax.scatter(p[:, 0], p[:, 1], p[:, 2], c=colours, edgecolors="k", linewidths=0.4, s=22,
                    label=f"{'reachable' if colour is None else 'unreachable'} ({len(views)})")
     ax.scatter([c[0]], [c[1]], [c[2]], c="red", marker="*", s=60, label="hemisphere centre")
     ax.scatter([0.0], [0.0], [0.0], c="black", marker="^", s=40, label="arm base")
+    pts = np.vstack([np.array(everything).reshape(-1, 3), c[None], np.zeros((1, 3))])
+    ax.set_box_aspect(tuple(np.maximum(np.ptp(pts, axis=0), 1e-3)))
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
