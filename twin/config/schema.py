@@ -174,7 +174,7 @@ class AcquisitionConfig:
                                 )
     sight_distance_m: float = _f(0.5, "camera-to-target distance [m] (seed)",
                                  gt=0.0)
-    start_distance_m: float = _f(0.9, "distance of the long-distance starting view [m]",
+    start_distance_m: float = _f(0.75, "distance of the long-distance starting view [m]",
                                  gt=0.0)
     coverage_voxel_m: float = _f(0.005, "voxel edge for coverage eq. (5) [m]",
                                  gt=0.0)

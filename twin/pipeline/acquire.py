@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from algorithms.fusion.backproject import backproject_depth, cam_points_to_base
 from algorithms.fusion.registration import register_icp
 from algorithms.fusion.voxel import FusedCloud
-from algorithms.motion import OccupancyMap, seed_ompl
+from algorithms.motion import OccupancyMap, seed_ompl, set_ompl_log_level
 from algorithms.nbv import (
     Viewpoint,
     avps_from_vvps,
@@ -53,6 +53,10 @@ SOIL_CLEARANCE_M = 0.006
 OCCUPANCY_STRIDE = 4
 """Every n-th depth pixel (in both directions) goes into the occupancy map."""
 MS_DEPTH_TOLERANCE_M = 0.01
+SELF_FILTER_MARGIN_M = 0.03
+KNOWN_GEOMETRY_MARGIN_M = 0.03
+START_ELEVATIONS_DEG = (55.0, 70.0, 40.0, 85.0)
+START_AZIMUTH_OFFSETS_DEG = (0.0, 35.0, -35.0, 70.0, -70.0)
 
 
 @dataclass
@@ -106,6 +110,7 @@ class Acquisition:
         self.cfg = backend.scene.scenario.acquisition
         self.rng = np.random.default_rng(backend.scene.scenario.seed)
         seed_ompl(backend.scene.scenario.seed)
+        set_ompl_log_level("warn")
         self.occupancy = OccupancyMap(self.cfg.occupancy_voxel_m,
                                       inflation_radius_m=self.cfg.occupancy_inflation_m)
         self.world = PlanningWorld(self.scene, self.occupancy)
@@ -124,6 +129,32 @@ class Acquisition:
         d = base_points - self.pot_axis_base
         radial = np.hypot(d[:, 0], d[:, 1])
         return (radial < ROI_RADIUS_M) & (d[:, 2] > SOIL_CLEARANCE_M) & (d[:, 2] < ROI_HEIGHT_M)
+
+    def _on_the_arm(self, base_points: NDArray) -> NDArray[np.bool_]:
+        """Self-filter: points the cameras saw on the arm itself (they are no obstacle)."""
+        from scipy.spatial import cKDTree
+
+        centres, radii = self.world.collision.arm_spheres(self.backend.arm.q)
+        tree = cKDTree(base_points)
+        mine = np.zeros(len(base_points), dtype=bool)
+        for c, r in zip(centres, radii, strict=True):
+            mine[tree.query_ball_point(c, r + SELF_FILTER_MARGIN_M)] = True
+        return mine
+
+    def _on_known_static(self, base_points: NDArray) -> NDArray[np.bool_]:
+        """Points on geometry the planner already knows from the model (the ground and the
+        UGV's own body): MuJoCo checks those exactly, voxels would only blur them."""
+        world = self.scene.world_T_base.apply(base_points)
+        ugv = self.scene.scenario.ugv
+        yaw = np.radians(ugv.yaw_deg)
+        d = world[:, :2] - (ugv.x_m, ugv.y_m)
+        along = d[:, 0] * np.cos(yaw) + d[:, 1] * np.sin(yaw)
+        across = -d[:, 0] * np.sin(yaw) + d[:, 1] * np.cos(yaw)
+        length, width, height = ugv.size_m
+        m = KNOWN_GEOMETRY_MARGIN_M
+        on_ugv = ((np.abs(along) < length / 2 + m) & (np.abs(across) < width / 2 + m)
+                  & (world[:, 2] < height + m))
+        return on_ugv | (world[:, 2] < m)
 
     def _ms_visibility(self, cam_points: NDArray, plant: NDArray[np.bool_],
                        ms: SpectralFrame) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
@@ -184,7 +215,9 @@ class Acquisition:
                                              "ms_seen": seen[keep].astype(np.float64)})
         sub = bp.pixels[:, 0] % OCCUPANCY_STRIDE == 0
         sub &= bp.pixels[:, 1] % OCCUPANCY_STRIDE == 0
-        self.occupancy.integrate(base_points[sub], base_T_cam[:3, 3])
+        scan = base_points[sub]
+        scan = scan[~self._on_the_arm(scan) & ~self._on_known_static(scan)]
+        self.occupancy.integrate(scan, base_T_cam[:3, 3])
         cap = Capture(step, viewpoint, base_T_cam, base_points[keep], seen[keep], icp_ok, shift,
                       time.perf_counter() - t0)
         self.captures.append(cap)
@@ -222,15 +255,34 @@ class Acquisition:
 
     # ------------------------------------------------------------------ the seed's steps
     def start_view(self) -> StepReport:
+        """The long-distance starting view (Step 1 of Figure 3) from the robot's side.
+
+        Directions are tried from the robot toward the plant's far side and up, the first
+        one the arm can reach without known collisions wins; all are reported.
+        """
         report = StepReport("start")
-        target = self.pot_axis_base + np.array([0.0, 0.0, 0.15])
-        toward_robot = -self.pot_axis_base[:2] / np.linalg.norm(self.pot_axis_base[:2])
-        direction = np.array([toward_robot[0], toward_robot[1], 1.2])
-        vp = starting_view(target, direction, self.cfg.start_distance_m)
-        self.visit(report, [vp])
+        target = self.pot_axis_base + np.array([0.0, 0.0, 0.12])
+        toward = np.arctan2(-self.pot_axis_base[1], -self.pot_axis_base[0])
+        candidates = []
+        for elev_deg in START_ELEVATIONS_DEG:
+            for daz_deg in START_AZIMUTH_OFFSETS_DEG:
+                az, el = toward + np.radians(daz_deg), np.radians(elev_deg)
+                direction = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az),
+                                      np.sin(el)])
+                candidates.append(starting_view(target, direction, self.cfg.start_distance_m))
+        for vp in candidates:
+            ik = viewpoint_ik(self.world, vp.pose)
+            if ik.reachable:
+                self.visit(report, [vp])
+                break
+            report.unreachable.append((vp, ik.reason))
+        report.viewpoints = candidates
         if not self.captures:
-            reason = report.unreachable[0][1] if report.unreachable else "the path failed"
-            raise PlanningError(f"the starting view is not reachable: {reason}")
+            reason = report.unreachable[-1][1] if report.unreachable else "the path failed"
+            raise PlanningError(f"no starting view of the plant at {self.cfg.start_distance_m} m "
+                                f"is reachable ({len(candidates)} directions tried; last: "
+                                f"{reason}); move the UGV closer or shorten "
+                                "acquisition.start_distance_m")
         return report
 
     def fixed_step(self) -> StepReport:

@@ -29,6 +29,9 @@ if TYPE_CHECKING:
 RGBD_T_TCP = np.linalg.inv(TCP_T_RGBD)
 MOTION_CHECK_STEP_RAD = 0.005
 """Joint-space distance between the states the planner checks along a motion [rad]."""
+PLANNER_RANGE_RAD = 1.0
+"""Longest tree edge of RRT(-Connect) [rad]; OMPL's default (20 % of the ±2π box, 5.8 rad)
+spends its time validating long edges that fail."""
 
 
 class PlanningWorld:
@@ -87,6 +90,7 @@ def make_planner(world: PlanningWorld, cfg: AcquisitionConfig) -> JointSpacePlan
     lim = world.scene.joint_limits_rad
     extent = float(np.linalg.norm(lim[:, 1] - lim[:, 0]))
     return JointSpacePlanner(world.is_valid, lim[:, 0], lim[:, 1], planner=cfg.planner,
+                             range_rad=PLANNER_RANGE_RAD,
                              motion_check_resolution=MOTION_CHECK_STEP_RAD / extent)
 
 

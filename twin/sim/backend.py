@@ -1,0 +1,134 @@
+"""``SimBackend``: the twin as a :class:`twin.interfaces.RobotBackend`.
+
+The same "move, then capture" interface the real rig offers: a UR5 moved kinematically under
+its joint-speed limit on a simulated clock, and two cameras riding on its flange that render
+the scene by ray casting from wherever the arm put them (``base_T_cam = base_T_tcp @
+tcp_T_cam``, the seed's eq. (2)).
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import TYPE_CHECKING
+
+from twin.config import Scenario
+from twin.scene import build_scene, names
+from twin.sim.arm import SimArm
+from twin.sim.clock import SimClock
+from twin.sim.collision import CollisionQuery
+from twin.types import Band, CameraIntrinsics, Pose, RGBDFrame, SpectralFrame
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from twin.scene import Scene
+    from twin.sensors.multispectral import MSCamera
+    from twin.sensors.renderer import SpectralRenderer
+    from twin.sensors.rgbd import RGBDCamera
+
+
+class _FlangeCamera:
+    """Shared plumbing: the camera's site pose, frame counter, clock stamp, light drift."""
+
+    def __init__(self, backend: SimBackend, site: str) -> None:
+        self._backend = backend
+        self._site = site
+        self._frames = itertools.count()
+
+    def world_T_cam(self) -> Pose:
+        s = self._backend.data.site(self._site)
+        return Pose.from_rt(s.xmat.reshape(3, 3).copy(), s.xpos.copy())
+
+    def _capture_args(self) -> dict[str, float | int]:
+        from twin.light.drift import drift_multiplier
+
+        b = self._backend
+        t = b.clock.now_s()
+        return {"frame_index": next(self._frames), "stamp_s": t,
+                "irradiance_scale": drift_multiplier(b.scenario.light, t, b.scenario.seed)}
+
+
+class SimRGBDCamera(_FlangeCamera):
+    """Implements :class:`twin.interfaces.RGBDCamera` on the twin."""
+
+    def __init__(self, backend: SimBackend, model: RGBDCamera) -> None:
+        super().__init__(backend, names.RGBD_SITE)
+        self.model = model
+
+    def intrinsics(self) -> CameraIntrinsics:
+        return self.model.intrinsics()
+
+    def capture(self) -> RGBDFrame:
+        return self.model.capture(self._backend.data, self.world_T_cam(), **self._capture_args())
+
+
+class SimSpectralCamera(_FlangeCamera):
+    """Implements :class:`twin.interfaces.SpectralCamera` on the twin."""
+
+    def __init__(self, backend: SimBackend, model: MSCamera) -> None:
+        super().__init__(backend, names.MS_SITE)
+        self.model = model
+        self.bands: tuple[Band, ...] = model.bands
+
+    def intrinsics(self) -> CameraIntrinsics:
+        return self.model.intrinsics()
+
+    def capture(self) -> SpectralFrame:
+        return self.model.capture(self._backend.data, self.world_T_cam(), **self._capture_args())
+
+
+class SimBackend:
+    """The digital twin of the rig for one scenario.
+
+    Building the scene is cheap; the renderer (tessellation, visibility bake) is built on the
+    first access to ``rgbd`` or ``ms``, so planning-only users never pay for it.
+    """
+
+    def __init__(self, scenario: Scenario, scene: Scene | None = None) -> None:
+        self.scenario = scenario
+        self.scene = scene if scene is not None else build_scene(scenario)
+        self.data: mujoco.MjData = self.scene.make_data()
+        self.clock = SimClock()
+        self.collision = CollisionQuery(self.scene)
+        self.arm = SimArm(self.scene, self.data, self.clock, self.collision)
+        self._renderer: SpectralRenderer | None = None
+        self._rgbd: SimRGBDCamera | None = None
+        self._ms: SimSpectralCamera | None = None
+        self.connected = False
+
+    @property
+    def renderer(self) -> SpectralRenderer:
+        if self._renderer is None:
+            from twin.sensors.illumination import Illumination
+            from twin.sensors.renderer import SpectralRenderer
+
+            illum = Illumination.from_config(self.scenario.light)
+            self._renderer = SpectralRenderer(self.scene, self.data, illum)
+        return self._renderer
+
+    @property
+    def rgbd(self) -> SimRGBDCamera:
+        if self._rgbd is None:
+            from twin.sensors.rgbd import RGBDCamera
+
+            s = self.scenario
+            self._rgbd = SimRGBDCamera(self, RGBDCamera(self.renderer, s.sensors.rgbd,
+                                                        seed=s.seed, noise=s.sensors.noise))
+        return self._rgbd
+
+    @property
+    def ms(self) -> SimSpectralCamera:
+        if self._ms is None:
+            from twin.sensors.multispectral import MSCamera
+
+            s = self.scenario
+            self._ms = SimSpectralCamera(self, MSCamera(self.renderer, s.sensors.ms,
+                                                        seed=s.seed, noise=s.sensors.noise))
+        return self._ms
+
+    def connect(self) -> None:
+        """Nothing to connect to in the twin; kept for the RobotBackend protocol."""
+        self.connected = True
+
+    def close(self) -> None:
+        self.connected = False
