@@ -30,7 +30,8 @@ Degenerate cases (documented fallbacks):
 
 Public API
 ----------
-``ViewpointKind``: ``"fvp" | "vvp" | "avp" | "start"``.
+``ViewpointKind``: ``"fvp" | "vvp" | "avp" | "start" | "ref"`` (ref: the reference-oriented views of
+seed §2.2 around the hemispherical reference).
 ``Viewpoint``: frozen; ``pose`` 4×4 ``base_T_cam`` [m], ``kind``, ``target`` [m], ``part_id``,
 ``score``, ``label``; properties ``position`` [m], ``optical_axis``, ``sight_distance_m``.
 ``hemisphere_rotation(direction, axis, reference)``: the 3×3 ``base_R_cam`` of the rule above.
@@ -50,7 +51,7 @@ from algorithms.geometry.hemisphere import as_unit_vector, meridian_radius
 from algorithms.geometry.transforms import look_at
 
 FloatArray = NDArray[np.float64]
-ViewpointKind = Literal["fvp", "vvp", "avp", "start"]
+ViewpointKind = Literal["fvp", "vvp", "avp", "start", "ref"]
 VIEWPOINT_KINDS: tuple[str, ...] = get_args(ViewpointKind)
 
 #: The seed's sight distance for all viewpoints [m] (§2.1.2).

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from algorithms.fusion.backproject import backproject_depth, cam_points_to_base
 from algorithms.fusion.registration import register_icp
 from algorithms.fusion.voxel import FusedCloud
-from algorithms.motion import OccupancyMap, seed_ompl, set_ompl_log_level
+from algorithms.motion import OccupancyMap
 from algorithms.nbv import (
     Viewpoint,
     avps_from_vvps,
@@ -36,7 +36,13 @@ from algorithms.nbv import (
     vertical_viewpoints,
 )
 from twin.errors import PlanningError
-from twin.pipeline.planning import PlanningWorld, ViewpointIK, make_planner, viewpoint_ik
+from twin.pipeline.planning import (
+    PlanningWorld,
+    ViewpointIK,
+    make_planner,
+    seed_planner_rng,
+    viewpoint_ik,
+)
 from twin.pipeline.tour import TourResult, execute_tour, order_viewpoints
 from twin.robot.sensor_head import TCP_T_RGBD, rgbd_T_ms
 
@@ -109,8 +115,7 @@ class Acquisition:
         self.scene = backend.scene
         self.cfg = backend.scene.scenario.acquisition
         self.rng = np.random.default_rng(backend.scene.scenario.seed)
-        seed_ompl(backend.scene.scenario.seed)
-        set_ompl_log_level("warn")
+        seed_planner_rng(backend.scene.scenario.seed)
         self.occupancy = OccupancyMap(self.cfg.occupancy_voxel_m,
                                       inflation_radius_m=self.cfg.occupancy_inflation_m)
         self.world = PlanningWorld(self.scene, self.occupancy)
@@ -251,7 +256,8 @@ class Acquisition:
             self.capture(report.step, reachable[i])
 
         report.tour = execute_tour(self.backend.arm, self.planner, ordering, self.cfg,
-                                   on_arrival=arrived)
+                                   on_arrival=arrived,
+                                   candidates=[ik.configurations for ik in iks])
 
     # ------------------------------------------------------------------ the seed's steps
     def start_view(self) -> StepReport:

@@ -17,7 +17,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from algorithms.kinematics.ur_ik import ik_all
-from algorithms.motion import JointSpacePlanner, OccupancyMap, PlanningFailure
+from algorithms.motion import (
+    JointSpacePlanner,
+    OccupancyMap,
+    PlanningFailure,
+    seed_ompl,
+    set_ompl_log_level,
+)
 from twin.errors import PlanningError
 from twin.robot.sensor_head import TCP_T_RGBD
 from twin.sim.collision import CollisionQuery
@@ -29,6 +35,8 @@ if TYPE_CHECKING:
 RGBD_T_TCP = np.linalg.inv(TCP_T_RGBD)
 MOTION_CHECK_STEP_RAD = 0.005
 """Joint-space distance between the states the planner checks along a motion [rad]."""
+SIMPLIFY_TIME_S = 0.05
+"""Budget of OMPL's path simplifier per leg [s]; it, not RRT, dominated leg times."""
 PLANNER_RANGE_RAD = 1.0
 """Longest tree edge of RRT(-Connect) [rad]; OMPL's default (20 % of the ±2π box, 5.8 rad)
 spends its time validating long edges that fail."""
@@ -84,6 +92,14 @@ def viewpoint_ik(world: PlanningWorld, base_T_cam: NDArray) -> ViewpointIK:
     return ViewpointIK(np.asarray(base_T_cam), sols[ok])
 
 
+def seed_planner_rng(seed: int) -> None:
+    """Seed OMPL's process-global RNG for a run (quietly: OMPL logs an error on a re-seed,
+    which is harmless here because every run builds its planners after seeding)."""
+    set_ompl_log_level("none")
+    seed_ompl(seed)
+    set_ompl_log_level("warn")
+
+
 def make_planner(world: PlanningWorld, cfg: AcquisitionConfig) -> JointSpacePlanner:
     """An OMPL planner over the arm's joint box checking motions every
     :data:`MOTION_CHECK_STEP_RAD`."""
@@ -107,7 +123,7 @@ def plan_path(planner: JointSpacePlanner, start: NDArray, goal: NDArray,
     t0 = time.perf_counter()
     try:
         result = planner.plan(start, goal, time_limit_s=cfg.planner_time_s,
-                              simplify_time_s=min(0.2, cfg.planner_time_s))
+                              simplify_time_s=min(SIMPLIFY_TIME_S, cfg.planner_time_s))
     except PlanningFailure as exc:
         raise PlanningError(f"path planning failed ({exc.reason}): {exc}") from exc
     return PathPlan(np.asarray(result.waypoints), time.perf_counter() - t0, result.planner)

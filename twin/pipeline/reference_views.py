@@ -159,7 +159,7 @@ def reference_viewpoints(scene: Scene, cfg: AcquisitionConfig, *,
     centre = hemisphere_centre_base(scene)
     axis = base_R_world @ np.array([0.0, 0.0, 1.0])
     lon0 = base_R_world @ np.array([1.0, 0.0, 0.0])
-    return [viewpoint_on_hemisphere(centre, base_R_world @ u, kind="fvp", axis=axis,
+    return [viewpoint_on_hemisphere(centre, base_R_world @ u, kind="ref", axis=axis,
                                     sight_distance_m=cfg.sight_distance_m, reference=lon0,
                                     label=_label(el, az))
             for u, el, az in zip(dirs_w, els, azs, strict=True)]

@@ -24,7 +24,7 @@ from algorithms.ordering import (
     unsorted,
 )
 from twin.errors import PlanningError
-from twin.pipeline.planning import plan_path
+from twin.pipeline.planning import PathPlan, plan_path
 from twin.types import JointTrajectory
 
 if TYPE_CHECKING:
@@ -92,20 +92,43 @@ class TourResult:
         return int(sum(leg.collided for leg in self.legs))
 
 
+def _plan_leg(planner: JointSpacePlanner, start: NDArray, chosen: NDArray,
+              alternatives: NDArray | None, cfg: AcquisitionConfig) -> PathPlan:
+    """Plan to the ordering's configuration; if that fails, to the viewpoint's other IK
+    configurations, nearest first. Raises the first failure if none works."""
+    try:
+        return plan_path(planner, start, chosen, cfg)
+    except PlanningError as first:
+        if alternatives is None:
+            raise
+        others = [q for q in np.asarray(alternatives) if np.max(np.abs(q - chosen)) > 1e-9]
+        others.sort(key=lambda q: float(np.linalg.norm(q - start)))
+        for q in others:
+            try:
+                return plan_path(planner, start, q, cfg)
+            except PlanningError:
+                continue
+        raise first
+
+
 def execute_tour(arm: SimArm, planner: JointSpacePlanner, ordering: OrderingResult,
                  cfg: AcquisitionConfig,
                  on_arrival: Callable[[int], None] | None = None,
-                 progress: Callable[[int], None] | None = None) -> TourResult:
+                 progress: Callable[[int], None] | None = None,
+                 candidates: Sequence[NDArray] | None = None) -> TourResult:
     """Plan and drive each leg of ``ordering``; call ``on_arrival(viewpoint)`` at each stop.
 
-    A leg whose planning fails is skipped and reported; the tour continues from where the
-    arm is. ``on_arrival`` may change what the planner knows (a new scan in the occupancy
-    map): each leg is planned just before it is driven, on the latest map.
+    ``candidates[i]`` are viewpoint i's IK configurations: when the leg to the ordering's
+    choice cannot be planned, the others are tried. A leg that still fails is skipped and
+    reported; the tour continues from where the arm is. ``on_arrival`` may change what the
+    planner knows (a new scan in the occupancy map): each leg is planned just before it is
+    driven, on the latest map.
     """
     tour = TourResult(ordering)
     for viewpoint, q_goal in zip(ordering.order, ordering.configurations, strict=True):
+        alternatives = None if candidates is None else candidates[int(viewpoint)]
         try:
-            plan = plan_path(planner, arm.q, q_goal, cfg)
+            plan = _plan_leg(planner, arm.q, q_goal, alternatives, cfg)
         except PlanningError as exc:
             tour.skipped.append((int(viewpoint), str(exc)))
             if progress is not None:
