@@ -39,6 +39,7 @@ class SimArm:
     def __init__(self, scene: Scene, data: mujoco.MjData, clock: SimClock,
                  collision: CollisionQuery) -> None:
         import mujoco
+
         from algorithms.kinematics.ur_dh import JOINT_NAMES
 
         self._mj = mujoco
