@@ -76,7 +76,7 @@ def test_unoccluded_tilted_plane_matches_the_analytic_radiance(tilt_deg: float, 
     static = r.geometry.static
     panel = scene.model.geom("panel").id
     verts = np.unique(static.faces[static.geom == panel])
-    assert np.all(r._vis[verts][:, [0, 2]] == 1.0)
+    assert np.all(r.vertex_visibility[verts][:, [0, 2]] == 1.0)
     ch = _band_channels()
     centre = np.array([0.0, 0.0, 0.6])
     res = r.render(scene.make_data(), _view_of(centre, normal), CameraIntrinsics.from_fov(
@@ -229,3 +229,97 @@ def test_a_camera_inside_a_solid_is_refused() -> None:
     with pytest.raises(RenderError, match="inside geom"):
         r.render(scene.make_data(), inside, CameraIntrinsics.from_fov(16, 16, 60.0),
                  _band_channels())
+
+
+def _arm_over_floor(sky_directions: int, stride: int, moving_sky: bool = True):
+    geoms = [GeomSpec("floor", "plane", (1.0, 1.0, 0.1), material="ground"),
+             GeomSpec("arm", "box", (0.1, 0.1, 0.02), (0.0, 0.0, 0.3), material="arm",
+                      moving=True)]
+    scene = build_toy_scene(geoms)
+    sun = _sun(30.0, 0.0)
+    opts = RenderOptions(sky_directions=sky_directions, moving_sky_stride=stride,
+                         moving_sky_occlusion=moving_sky, max_edge_m=0.02)
+    r = SpectralRenderer(scene, scene.make_data(mover_pos=(0.0, 0.0, 0.0)), _illum(sun, 0.0),
+                         materials={"ground": flat("ground", 0.5), "arm": flat("arm", 0.5)},
+                         options=opts)
+    return scene, r, sun
+
+
+def _square_view_factor(side_m: float, height_m: float) -> float:
+    """View factor from a point to a parallel square centred above it (4 corner rectangles)."""
+    x = y = side_m / 2.0 / height_m
+    return 4.0 / (2.0 * np.pi) * (x / np.sqrt(1 + x * x) * np.arctan(y / np.sqrt(1 + x * x))
+                                  + y / np.sqrt(1 + y * y) * np.arctan(x / np.sqrt(1 + y * y)))
+
+
+def test_the_moving_arm_casts_a_sun_shadow_and_shades_the_sky() -> None:
+    scene, r, sun = _arm_over_floor(1024, 1)
+    ch = _band_channels()
+    down = look_at((0.0, 0.0, 0.25), (0.0, 0.0, 0.0), up=(1.0, 0.0, 0.0))
+    k = CameraIntrinsics.from_fov(64, 64, 70.0)
+    far = scene.make_data(mover_pos=(5.0, 0.0, 0.0))  # the arm far away: an open sky
+    near = scene.make_data(mover_pos=(0.0, 0.0, 0.0))
+    open_sky = r.render(far, down, k, ch)
+    under = r.render(near, down, k, ch)
+    pts = under.hits.points
+    centre = (np.abs(pts[:, 0]) < 0.01) & (np.abs(pts[:, 1]) < 0.01)
+    shadow_x = -0.29 * np.tan(np.radians(30.0))  # the box's bottom face at 0.29 m
+    in_shadow = (np.abs(pts[:, 0] - shadow_x) < 0.02) & (np.abs(pts[:, 1]) < 0.02)
+    assert open_sky.sun_visible[in_shadow].all() and not under.sun_visible[in_shadow].any()
+    # sky under the arm: E_dh (1 - F) with F the view factor of the box's 0.2 m bottom face
+    # seen from 0.29 m below (the sun still reaches the centre: the shadow is displaced)
+    assert under.sun_visible[centre].all()
+    e_dh = ch.weights @ r.illumination.irradiance.diffuse_horizontal
+    e_dn = ch.weights @ r.illumination.irradiance.direct_normal
+    direct = 0.5 / np.pi * e_dn * sun[2]
+    sky_open = open_sky.radiance.reshape(3, -1)[:, centre].mean(axis=1) - direct
+    sky_under = under.radiance.reshape(3, -1)[:, centre].mean(axis=1) - direct
+    np.testing.assert_allclose(sky_open, 0.5 / np.pi * e_dh, rtol=1e-4)
+    f = _square_view_factor(0.2, 0.29)
+    np.testing.assert_allclose(1.0 - sky_under / sky_open, f, rtol=0.12)
+    # with the option off the arm still shadows the sun but not the sky
+    _, r_off, _ = _arm_over_floor(256, 4, moving_sky=False)
+    off = r_off.render(near, down, k, ch)
+    np.testing.assert_allclose(off.radiance.reshape(3, -1)[:, centre].mean(axis=1) - direct,
+                               sky_open, rtol=1e-4)
+    assert not off.sun_visible[in_shadow].any()
+
+
+def test_specular_lobe_and_oren_nayar_options_change_the_direct_term_as_modelled() -> None:
+    from twin.sensors.illumination import blinn_phong_lobe
+
+    scene, _, normal = _tilted_panel_scene(0.0, flat("panel", 0.4), 0.0)
+    sun = _sun(30.0, 0.0)
+    illum = Illumination(sun, _illum(sun, 0.0).irradiance, np.zeros(W.size))
+    # the camera at the mirror direction of the sun over the panel centre
+    centre = np.array([0.0, 0.0, 0.6])
+    mirror = np.array([-sun[0], -sun[1], sun[2]])
+    view = look_at(centre + 0.3 * mirror, centre, up=(0.0, 1.0, 0.0))
+    k = CameraIntrinsics.from_fov(9, 9, 2.0)
+    ch = _band_channels()
+    e_dn = ch.weights @ illum.irradiance.direct_normal
+    shiny = {"panel": Material("panel", np.full(W.size, 0.3), np.zeros(W.size), 0.1),
+             "ground": flat("ground", 0.0)}
+    lam = {"panel": flat("panel", 0.3), "ground": flat("ground", 0.0)}
+    rs = SpectralRenderer(scene, scene.make_data(), illum, materials=shiny,
+                          options=RenderOptions(sky_directions=32, specular_exponent=40.0))
+    rl = SpectralRenderer(scene, scene.make_data(), illum, materials=lam,
+                          options=RenderOptions(sky_directions=32))
+    c = 40  # the centre pixel of 9 × 9
+    extra = rs.render(scene.make_data(), view, k, ch).radiance.reshape(3, -1)[:, c] - \
+        rl.render(scene.make_data(), view, k, ch).radiance.reshape(3, -1)[:, c]
+    v = -np.asarray(rs.render(scene.make_data(), view, k, ch).view_dirs[c], float)
+    lobe = blinn_phong_lobe(normal[None], sun, v[None], 40.0)[0]
+    np.testing.assert_allclose(extra, 0.1 * e_dn * lobe * sun[2], rtol=1e-3)
+    # at the mirror direction n·h = 1: the lobe's peak (m + 8)/(8π), twice the diffuse here
+    assert lobe == pytest.approx(48.0 / (8.0 * np.pi), rel=1e-3)
+    assert np.all(extra > 0.3 / np.pi * e_dn * sun[2])
+    # Oren-Nayar on the panel scales the direct term by its factor, the rest unchanged
+    ro = SpectralRenderer(scene, scene.make_data(), illum, materials=lam,
+                          options=RenderOptions(sky_directions=32,
+                                                oren_nayar_sigma_deg=(("panel", 25.0),)))
+    on = ro.render(scene.make_data(), view, k, ch).radiance.reshape(3, -1)[:, c]
+    sky = 0.3 / np.pi * (ch.weights @ illum.irradiance.diffuse_horizontal)
+    factor = oren_nayar_factor(normal[None], sun, v[None], np.radians(25.0))[0]
+    np.testing.assert_allclose(on - sky, 0.3 / np.pi * e_dn * sun[2] * factor, rtol=1e-3)
+    assert factor != pytest.approx(1.0, abs=0.01)

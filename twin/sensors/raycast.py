@@ -14,7 +14,8 @@ for z-depth).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,7 +29,11 @@ STATIC, MOVING = 0, 1
 """Values of :attr:`Hits.part`: which triangle set a ray hit (-1: none)."""
 
 
-@dataclass(frozen=True)
+CLOSED_FLAG, SMOOTH_FLAG = 1, 2
+"""Bits of the ``flags`` tag column."""
+
+
+@dataclass(frozen=True, eq=False)
 class Hits:
     """First hits of N rays (all arrays have N rows; misses hold the fill values).
 
@@ -36,35 +41,87 @@ class Hits:
         t: (N,) float32 distance in direction-length units, ``inf`` on a miss.
         part: (N,) int8 :data:`STATIC` / :data:`MOVING`, -1 on a miss.
         tri: (N,) int32 triangle index within its part's :class:`TriangleSet`, -1 on a miss.
-        geom: (N,) int32 MuJoCo geom id, -1 on a miss.
-        local: (N,) int32 triangle index within the geom, -1 on a miss.
-        bary: (N, 3) float32 barycentric weights of the triangle's three vertices.
+        tags: (N, 2 + E) int32 per-triangle tags of the hit triangle, -1 on a miss: geom id,
+            flags (:data:`CLOSED_FLAG`, :data:`SMOOTH_FLAG`), then the E extra columns given to
+            :class:`RayCaster` (e.g. material indices).
+        uv: (N, 2) float32 Embree barycentrics (u, v) (see :attr:`bary`).
         points: (N, 3) float32 hit points [m] (origin on a miss).
         face_normal: (N, 3) float32 unit geometric normal facing the viewer.
         normal: (N, 3) float32 unit interpolated (smooth) normal, flipped like ``face_normal``.
         front: (N,) bool the ray met the triangle's right-hand side.
-        closed: (N,) bool the triangle belongs to a closed surface.
+        sets: the (static, moving) :class:`TriangleSet` that ``part`` / ``tri`` index.
     """
 
     t: F32
     part: NDArray[np.int8]
     tri: NDArray[np.int32]
-    geom: NDArray[np.int32]
-    local: NDArray[np.int32]
-    bary: F32
+    tags: NDArray[np.int32]
+    uv: F32
     points: F32
     face_normal: F32
     normal: F32
     front: NDArray[np.bool_]
-    closed: NDArray[np.bool_]
+    sets: tuple[TriangleSet, TriangleSet]
 
     @property
     def hit(self) -> NDArray[np.bool_]:
         """(N,) bool: the ray hit something."""
         return self.part >= 0
 
+    @property
+    def geom(self) -> NDArray[np.int32]:
+        """(N,) MuJoCo geom id, -1 on a miss."""
+        return self.tags[:, 0]
+
+    @property
+    def closed(self) -> NDArray[np.bool_]:
+        """(N,) the hit triangle belongs to a closed surface."""
+        return (self.tags[:, 1] & CLOSED_FLAG).astype(bool) & self.hit
+
+    @property
+    def extra(self) -> NDArray[np.int32]:
+        """(N, E) the caller's extra tag columns."""
+        return self.tags[:, 2:]
+
+    @property
+    def bary(self) -> F32:
+        """(N, 3) barycentric weights (1-u-v, u, v): the hit is Σ_k w_k · vertex_k."""
+        u, v = self.uv[:, 0], self.uv[:, 1]
+        return np.stack([1.0 - u - v, u, v], axis=1).astype(np.float32)
+
+    @property
+    def local(self) -> NDArray[np.int32]:
+        """(N,) triangle index within the geom (mesh face index), -1 on a miss."""
+        out = np.full(len(self), -1, np.int32)
+        for code, ts in ((STATIC, self.sets[0]), (MOVING, self.sets[1])):
+            sel = np.nonzero(self.part == code)[0]
+            out[sel] = np.take(ts.local, np.take(self.tri, sel))
+        return out
+
     def __len__(self) -> int:
         return int(self.t.shape[0])
+
+
+_BLAS_CONTROLLER: list[object] = []
+
+
+@contextmanager
+def blas_single_threaded() -> Iterator[None]:
+    """Run numpy's BLAS single-threaded inside the block.
+
+    OpenBLAS worker threads spin-wait after each call; next to Embree's own thread pool on a
+    couple of cores they starve it and every numpy loop (a 921k × 3 by 3 × 3 matmul went from
+    4 ms to 200 ms). The renderer's matrix products are tiny per call, so one BLAS thread is
+    also the fastest choice. Uses ``threadpoolctl`` (a scikit-learn dependency); the controller
+    is created once, after open3d has loaded.
+    """
+    from threadpoolctl import ThreadpoolController
+
+    if not _BLAS_CONTROLLER:
+        _BLAS_CONTROLLER.append(ThreadpoolController())
+    ctl = _BLAS_CONTROLLER[0]
+    with ctl.limit(limits=1, user_api="blas"):  # type: ignore[attr-defined]
+        yield
 
 
 def _rays(origins: NDArray, directions: NDArray) -> NDArray[np.float32]:
@@ -144,15 +201,23 @@ def _in_any_box(x: NDArray, y: NDArray, boxes: NDArray,
 
 
 class _EmbreeScene:
-    """One Embree BVH over a TriangleSet."""
+    """One Embree BVH over a TriangleSet, with its per-triangle tag table."""
 
-    def __init__(self, tris: TriangleSet) -> None:
+    def __init__(self, tris: TriangleSet, extra: NDArray[np.int32] | None = None) -> None:
         import open3d as o3d
         import open3d.core as o3c
 
         self._o3c = o3c
         self.tris = tris
         self.empty = tris.n_triangles == 0
+        flags = np.where(tris.closed, CLOSED_FLAG, 0) | np.where(tris.smooth, SMOOTH_FLAG, 0)
+        cols = [tris.geom[:, None], flags[:, None].astype(np.int32)]
+        if extra is not None:
+            e = np.asarray(extra, dtype=np.int32)
+            if e.ndim != 2 or e.shape[0] != tris.n_triangles:
+                raise ValueError(f"extra tags must be ({tris.n_triangles}, E), got {e.shape}")
+            cols.append(e)
+        self.tags = np.ascontiguousarray(np.concatenate(cols, axis=1), dtype=np.int32)
         if not self.empty:
             self._scene = o3d.t.geometry.RaycastingScene()
             self._scene.add_triangles(o3c.Tensor.from_numpy(tris.vertices),
@@ -185,9 +250,17 @@ class RayCaster:
     The static BVH is built once; :meth:`set_moving` rebuilds the (small) moving one per frame.
     """
 
-    def __init__(self, static: TriangleSet, moving: TriangleSet | None = None) -> None:
-        self._static = _EmbreeScene(static)
-        self._moving = _EmbreeScene(moving if moving is not None else TriangleSet.empty())
+    def __init__(self, static: TriangleSet, moving: TriangleSet | None = None, *,
+                 static_extra: NDArray[np.int32] | None = None,
+                 moving_extra: NDArray[np.int32] | None = None) -> None:
+        self._n_extra = 0 if static_extra is None else int(np.shape(static_extra)[1])
+        self._static = _EmbreeScene(static, static_extra)
+        self._moving = _EmbreeScene(TriangleSet.empty(), self._empty_extra())
+        if moving is not None:
+            self.set_moving(moving, moving_extra)
+
+    def _empty_extra(self) -> NDArray[np.int32] | None:
+        return np.zeros((0, self._n_extra), np.int32) if self._n_extra else None
 
     @property
     def static(self) -> TriangleSet:
@@ -197,9 +270,13 @@ class RayCaster:
     def moving(self) -> TriangleSet:
         return self._moving.tris
 
-    def set_moving(self, moving: TriangleSet) -> None:
-        """Replace the moving triangles (re-posed arm / sensor head)."""
-        self._moving = _EmbreeScene(moving)
+    def set_moving(self, moving: TriangleSet, extra: NDArray[np.int32] | None = None) -> None:
+        """Replace the moving triangles (re-posed arm / sensor head) and their extra tags
+        (same columns as the static set's)."""
+        if (0 if extra is None else int(np.shape(extra)[1])) != self._n_extra:
+            raise ValueError(f"moving extra tags need {self._n_extra} columns like the static "
+                             "set's")
+        self._moving = _EmbreeScene(moving, extra)
 
     def cast(self, origins: NDArray, directions: NDArray, *,
              moving_mask: NDArray[np.bool_] | None = None,
@@ -226,7 +303,7 @@ class RayCaster:
                 part[c] = MOVING
         if laps is not None:
             laps("embree primary (moving)")
-        out = self._hits(rays, t, part, prim, uv)
+        out = self._hits(origins, directions, t, part, prim, uv)
         if laps is not None:
             laps("hit attributes")
         return out
@@ -286,47 +363,42 @@ class RayCaster:
         p = np.asarray(origins, dtype=np.float32) @ basis.astype(np.float32)
         return _in_any_box(p[:, 0], p[:, 1], bx[:, :4], ahead=(p[:, 2], bx[:, 4]))
 
-    def _hits(self, rays: NDArray[np.float32], t: F32, part: NDArray[np.int8],
+    def _hits(self, origins: NDArray, directions: NDArray, t: F32, part: NDArray[np.int8],
               prim: NDArray[np.int64], uv: F32) -> Hits:
-        n = rays.shape[0]
+        d = np.ascontiguousarray(directions, dtype=np.float32)
+        n = d.shape[0]
         hit = part >= 0
         static_ts, moving_ts = self._static.tris, self._moving.tris
         moving_rows = np.nonzero(part == MOVING)[0]
         # gather the static attributes for every ray (clamped index), then patch the few moving
         # rows and the misses: contiguous gathers beat scattered writes
-        p0 = np.where(part == STATIC, prim, 0)
-        if static_ts.n_triangles == 0:
-            p0[:] = -1
-        tri = np.where(hit, prim, -1).astype(np.int32)
+        p0 = np.maximum(prim, 0)
+        if moving_rows.size:
+            p0[moving_rows] = 0
+        tri = prim.astype(np.int32)
+        all_hit = bool(hit.all())
 
-        def gather(a_static: NDArray, a_moving: NDArray, fill: float | int | bool) -> NDArray:
+        def gather(a_static: NDArray, a_moving: NDArray, fill: float | int) -> NDArray:
             if static_ts.n_triangles:
                 out = np.take(a_static, p0, axis=0)
             else:
                 out = np.zeros((n, *a_static.shape[1:]), a_static.dtype)
             if moving_rows.size:
                 out[moving_rows] = np.take(a_moving, np.take(prim, moving_rows), axis=0)
-            out[~hit] = fill
+            if not all_hit:
+                out[~hit] = fill
             return out
 
-        geom = gather(static_ts.geom, moving_ts.geom, -1)
-        local = gather(static_ts.local, moving_ts.local, -1)
-        closed = gather(static_ts.closed, moving_ts.closed, False)
+        tags = gather(self._static.tags, self._moving.tags, -1)
         fnorm = gather(static_ts.face_normals, moving_ts.face_normals, 0.0)
-        smooth = gather(static_ts.smooth, moving_ts.smooth, False)
-        bary = np.empty((n, 3), np.float32)
-        np.subtract(np.float32(1.0), uv[:, 0], out=bary[:, 0])
-        bary[:, 0] -= uv[:, 1]
-        bary[:, 1:] = uv
-        d = rays[:, 3:]
-        t_hit = t.copy()
-        t_hit[~hit] = 0.0
+        t_hit = t if all_hit else np.where(hit, t, np.float32(0.0))
         points = d * t_hit[:, None]
-        points += rays[:, :3]
-        cos_view = np.einsum("ij,ij->i", fnorm, d)
-        front = cos_view < 0
-        fnorm *= np.where(front, np.float32(1.0), np.float32(-1.0))[:, None]
+        points += np.asarray(origins, dtype=np.float32)
+        front = np.einsum("ij,ij->i", fnorm, d) < 0
+        back = np.nonzero(~front)[0]
+        fnorm[back] *= np.float32(-1.0)
         snorm = fnorm
+        smooth = (tags[:, 1] & SMOOTH_FLAG) > 0
         if np.any(smooth):
             snorm = fnorm.copy()
             for code, ts in ((STATIC, static_ts), (MOVING, moving_ts)):
@@ -335,7 +407,9 @@ class RayCaster:
                     continue
                 corners = np.take(ts.faces, np.take(prim, rows), axis=0)
                 vn = np.take(ts.vertex_normals, corners.ravel(), axis=0).reshape(-1, 3, 3)
-                sn = np.einsum("nij,ni->nj", vn, np.take(bary, rows, axis=0))
+                w = np.take(uv, rows, axis=0)
+                # n = n0 + u (n1 - n0) + v (n2 - n0)
+                sn = vn[:, 0] + w[:, :1] * (vn[:, 1] - vn[:, 0]) + w[:, 1:] * (vn[:, 2] - vn[:, 0])
                 sn *= np.where(np.take(front, rows), np.float32(1.0), np.float32(-1.0))[:, None]
                 length = np.sqrt(np.einsum("ij,ij->i", sn, sn))
                 dr = np.take(d, rows, axis=0)
@@ -347,9 +421,9 @@ class RayCaster:
                     sn[bad] = np.take(fnorm, rows[bad], axis=0)
                 snorm[rows] = sn
         front &= hit
-        return Hits(t=t.astype(np.float32, copy=False), part=part, tri=tri, geom=geom,
-                    local=local, bary=bary, points=points, face_normal=fnorm,
-                    normal=snorm, front=front, closed=closed)
+        return Hits(t=t.astype(np.float32, copy=False), part=part, tri=tri, tags=tags,
+                    uv=np.asarray(uv, dtype=np.float32), points=points, face_normal=fnorm,
+                    normal=snorm, front=front, sets=(static_ts, moving_ts))
 
     def occluded(self, origins: NDArray, directions: NDArray, *, tnear: float = 0.0,
                  tfar: float = np.inf, include_static: bool = True,

@@ -38,8 +38,8 @@ from twin.sensors.illumination import (
     shade,
     sky_and_ground_radiance,
 )
-from twin.sensors.labels import encode_labels
-from twin.sensors.raycast import MOVING, STATIC, Hits, RayCaster
+from twin.sensors.labels import decode_labels, encode_labels
+from twin.sensors.raycast import STATIC, Hits, RayCaster, blas_single_threaded
 from twin.sensors.visibility import (
     DEFAULT_DIRECTIONS,
     VertexVisibility,
@@ -140,7 +140,7 @@ class RenderResult:
         depth_m: (H, W) float32 z-depth along the optical axis [m], ``inf`` where nothing hit.
         hits: the primary :class:`~twin.sensors.raycast.Hits` (N rows).
         surface: (N,) int32 index into :attr:`SpectralRenderer.surface_names`, -1 on a miss.
-        organ, leaf: (N,) int32 plant organ / leaf id, -1 off the plant.
+        label: (N,) int32 packed geom / organ / leaf ids (:mod:`twin.sensors.labels`).
         sun_visible: (N,) bool the pixel's point sees the sun (False on a miss).
     """
 
@@ -148,8 +148,7 @@ class RenderResult:
     depth_m: F32
     hits: Hits
     surface: NDArray[np.int32]
-    organ: NDArray[np.int32]
-    leaf: NDArray[np.int32]
+    label: NDArray[np.int32]
     sun_visible: NDArray[np.bool_]
     intrinsics: CameraIntrinsics
     world_T_cam: Pose
@@ -163,8 +162,17 @@ class RenderResult:
     @property
     def labels(self) -> NDArray[np.int32]:
         """(H, W) packed geom/organ/leaf ids (:mod:`twin.sensors.labels`)."""
-        lab = encode_labels(self.hits.geom, self.organ, self.leaf)
-        return lab.reshape(self.intrinsics.height, self.intrinsics.width)
+        return self.label.reshape(self.intrinsics.height, self.intrinsics.width)
+
+    @property
+    def organ(self) -> NDArray[np.int32]:
+        """(N,) plant organ (``twin.plants.mesh.Organ``) of each pixel, -1 off the plant."""
+        return decode_labels(self.label)[1]
+
+    @property
+    def leaf(self) -> NDArray[np.int32]:
+        """(N,) plant leaf id of each pixel, -1 off the leaves."""
+        return decode_labels(self.label)[2]
 
 
 class _Laps:
@@ -244,6 +252,11 @@ class _Surfaces:
         self.ground_geoms = np.array(sorted(g for g, k in keys.items() if k == GROUND_KEY),
                                      dtype=np.int32)
 
+    def tags(self, tris: TriangleSet) -> NDArray[np.int32]:
+        """(m, 2) [surface, packed label] per triangle of ``tris``."""
+        surf, organ, leaf = self.of(tris)
+        return np.stack([surf, encode_labels(tris.geom, organ, leaf)], axis=1)
+
     def of(self, tris: TriangleSet) -> tuple[NDArray[np.int32], NDArray[np.int32],
                                              NDArray[np.int32]]:
         """(surface, organ, leaf) per triangle of ``tris``."""
@@ -304,6 +317,26 @@ def _leaf_materials(plant: object) -> list[Material]:
     return out
 
 
+def _triangle_tables(vis: F32, faces: NDArray[np.int32]) -> tuple[F32, F32]:
+    """Per-triangle interpolation tables of vertex visibility (n_vertices, 4).
+
+    A value at Embree barycentrics (u, v) is ``T0 + u·T1 + v·T2`` with T0 = corner 0,
+    T1 = corner 1 - corner 0, T2 = corner 2 - corner 0. Returns the side-0 table (m, 3, 2)
+    [sky, ground] (opaque surfaces) and the two-sided table (m, 3, 4).
+    """
+    c = vis[faces].astype(np.float32)  # (m, 3, 4)
+    both = np.stack([c[:, 0], c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]], axis=1)
+    return np.ascontiguousarray(both[:, :, [0, 2]]), np.ascontiguousarray(both)
+
+
+def _interpolate(table_rows: F32, uv: F32) -> F32:
+    """(n, k) values ``T0 + u·T1 + v·T2`` of gathered table rows (n, 3, k) at uv (n, 2)."""
+    out = table_rows[:, 1] * uv[:, :1]
+    out += table_rows[:, 2] * uv[:, 1:]
+    out += table_rows[:, 0]
+    return out
+
+
 class SpectralRenderer:
     """Ray-cast renderer of one scene (see the module docstring).
 
@@ -325,14 +358,16 @@ class SpectralRenderer:
                                   f"{', '.join(self._surf.names)}")
         self.geometry = SceneGeometry(scene.model, data, scene.sensor_geoms, scene.moving_geoms,
                                       self.options.max_edge_m)
-        self.caster = RayCaster(self.geometry.static)
         static = self.geometry.static
-        self._static_surface, self._static_organ, self._static_leaf = self._surf.of(static)
-        two_sided = self._surf.transmissive[self._static_surface] \
+        static_tags = self._surf.tags(static)  # surface, label
+        self.caster = RayCaster(static, static_extra=static_tags)
+        two_sided = self._surf.transmissive[static_tags[:, 0]] \
             if static.n_triangles else np.zeros(0, bool)
-        self.bake = bake_visibility(self.caster, static, ground_geoms=self._surf.ground_geoms,
-                                    two_sided_tris=two_sided,
-                                    n_directions=self.options.sky_directions)
+        with blas_single_threaded():
+            self.bake = bake_visibility(self.caster, static,
+                                        ground_geoms=self._surf.ground_geoms,
+                                        two_sided_tris=two_sided,
+                                        n_directions=self.options.sky_directions)
         self._tables: dict[str, tuple[ChannelSet, F32]] = {}
         self._rays_cache: dict[tuple, F32] = {}
         self.last_timings: dict[str, float] = {}
@@ -362,7 +397,15 @@ class SpectralRenderer:
                                                      self._sky_weight)
         # per vertex: sky on sides 0 (+n) and 1 (-n), ground on sides 0 and 1
         self._vis = np.ascontiguousarray(np.concatenate([vis.sky, vis.ground], axis=1))
+        # per triangle, its corners' values: side 0 only (opaque surfaces) and both sides
+        self._tri_vis0, self._tri_vis = _triangle_tables(self._vis, self.geometry.static.faces)
         self._tables.clear()
+
+    @property
+    def vertex_visibility(self) -> F32:
+        """(n_vertices, 4) baked visibility of the static vertices: sky on side 0 (+n) and
+        side 1 (-n), ground on side 0 and side 1 (fractions in [0, 1])."""
+        return self._vis
 
     def _table(self, channels: ChannelSet) -> F32:
         cached = self._tables.get(channels.name)
@@ -378,8 +421,7 @@ class SpectralRenderer:
     def update_moving(self, data: mujoco.MjData) -> None:
         """Re-pose the moving geoms (arm, sensor head) from ``data``."""
         moving = self.geometry.moving(data)
-        self.caster.set_moving(moving)
-        self._moving_surface, self._moving_organ, self._moving_leaf = self._surf.of(moving)
+        self.caster.set_moving(moving, self._surf.tags(moving))
 
     def render(self, data: mujoco.MjData, world_T_cam: Pose, intrinsics: CameraIntrinsics,
                channels: ChannelSet, *, irradiance_scale: float = 1.0) -> RenderResult:
@@ -387,6 +429,11 @@ class SpectralRenderer:
 
         ``irradiance_scale`` multiplies sun and sky alike (the light drift m(t)).
         """
+        with blas_single_threaded():
+            return self._render(data, world_T_cam, intrinsics, channels, irradiance_scale)
+
+    def _render(self, data: mujoco.MjData, world_T_cam: Pose, intrinsics: CameraIntrinsics,
+                channels: ChannelSet, irradiance_scale: float) -> RenderResult:
         if not (np.isfinite(irradiance_scale) and irradiance_scale >= 0):
             raise ValueError(f"irradiance_scale must be finite and ≥ 0, got {irradiance_scale}")
         lap = _Laps()
@@ -404,19 +451,8 @@ class SpectralRenderer:
             hits = replace(hits, t=hits.t + near)
         self._check_inside(hits, world_T_cam)
         n = len(hits)
-        surface = np.full(n, -1, np.int32)
-        organ = np.full(n, -1, np.int32)
-        leaf = np.full(n, -1, np.int32)
-        for code, (s_arr, o_arr, l_arr) in ((STATIC, (self._static_surface, self._static_organ,
-                                                      self._static_leaf)),
-                                            (MOVING, (self._moving_surface, self._moving_organ,
-                                                      self._moving_leaf))):
-            sel = np.nonzero(hits.part == code)[0]
-            if sel.size:
-                tri = np.take(hits.tri, sel)
-                surface[sel] = np.take(s_arr, tri)
-                organ[sel] = np.take(o_arr, tri)
-                leaf[sel] = np.take(l_arr, tri)
+        surface = np.ascontiguousarray(hits.extra[:, 0])
+        label = np.ascontiguousarray(hits.extra[:, 1])
         table = self._table(channels)
         c = channels.n_channels
         hi = np.nonzero(hits.hit)[0]
@@ -444,7 +480,7 @@ class SpectralRenderer:
         h, w = intrinsics.height, intrinsics.width
         return RenderResult(
             radiance=radiance.reshape(c, h, w), depth_m=hits.t.reshape(h, w), hits=hits,
-            surface=surface, organ=organ, leaf=leaf, sun_visible=sun_visible,
+            surface=surface, label=label, sun_visible=sun_visible,
             intrinsics=intrinsics, world_T_cam=world_T_cam)
 
     def _pixel_rays(self, intrinsics: CameraIntrinsics) -> F32:
@@ -469,24 +505,26 @@ class SpectralRenderer:
                               f"is inside geom {g} {name!r}: {frac:.0%} of its rays hit the "
                               "inside of a closed surface; move the camera out of the solid")
 
-    def _vertex_visibility(self, static_tris: NDArray[np.integer]) -> F32:
-        """(n_vertices, 4) [sky +n, sky -n, ground +n, ground -n] visibility of the static
-        vertices: the bake, with the moving geometry's sky occlusion for visible vertices.
+    def _moving_sky(self, static_tris: NDArray[np.integer]
+                    ) -> tuple[F32, NDArray[np.bool_]] | None:
+        """The moving geometry's sky occlusion of the vertices of ``static_tris``.
 
+        Returns (vertex visibility (n_vertices, 4) with the occlusion applied, per-triangle
+        flag of the triangles whose corners changed), or None when nothing is near.
         Vertices where the moving geoms' bounding spheres may subtend at least
         ``moving_sky_min_fraction`` of a hemisphere are grouped by cells (``moving_sky_cell_m``
         times a power of two, about 1/8 of their distance to the moving geometry) and by the
         dominant axis of their normal; one representative per group is re-cast against the
         moving geometry and its ratio scales the group.
         """
-        base = self._vis
         moving = self.caster.moving
         if not self.options.moving_sky_occlusion or moving.n_triangles == 0 \
                 or len(static_tris) == 0:
-            return base
+            return None
         static = self.geometry.static
-        corner = np.take(static.faces, static_tris, axis=0).ravel()
-        ids = np.flatnonzero(np.bincount(corner, minlength=static.vertices.shape[0]))
+        nv = static.vertices.shape[0]
+        corner = np.take(static.faces, static_tris, axis=0)
+        ids = np.flatnonzero(np.bincount(corner.ravel(), minlength=nv))
         pts = np.take(static.vertices, ids, axis=0).astype(np.float64)
         share = np.zeros(ids.size)
         dist = np.full(ids.size, np.inf)
@@ -497,25 +535,33 @@ class SpectralRenderer:
         sel = share >= self.options.moving_sky_min_fraction
         near = ids[sel]
         if near.size == 0:
-            return base
+            return None
         nrm = np.take(static.vertex_normals, near, axis=0)
         axis = np.argmax(np.abs(nrm), axis=1)
         sign = np.take_along_axis(nrm, axis[:, None], axis=1)[:, 0] > 0
         # the arm's sky shadow blurs with distance: cells of ~1/8 of the distance to it,
-        # in powers of two of moving_sky_cell_m
+        # in powers of two of moving_sky_cell_m; one int64 key per (cell, normal class)
         c0 = self.options.moving_sky_cell_m
-        level = np.clip(np.floor(np.log2(np.maximum(dist[sel], c0) / (8.0 * c0))), 0, 8)
+        level = np.clip(np.floor(np.log2(np.maximum(dist[sel], c0) / (8.0 * c0))), 0, 7)
         cell = np.floor(pts[sel] / (c0 * 2.0 ** level)[:, None]).astype(np.int64)
-        key = np.concatenate([cell, (2 * axis + sign)[:, None], level[:, None].astype(np.int64)],
-                             axis=1)
-        _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        cell = np.clip(cell + 2**14, 0, 2**15 - 1)
+        key = ((cell[:, 0] << 49) | (cell[:, 1] << 34) | (cell[:, 2] << 19)
+               | ((2 * axis + sign).astype(np.int64) << 3) | level.astype(np.int64))
+        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
         ratio_s, ratio_g = moving_occlusion_ratios(self.bake, static, self.caster, near[first],
                                                    self._sky_weight,
                                                    stride=self.options.moving_sky_stride)
-        out = base.copy()
-        inverse = inverse.reshape(-1)
-        out[near] *= np.concatenate([ratio_s, ratio_g], axis=1)[inverse]
-        return out
+        ratio = np.concatenate([ratio_s, ratio_g], axis=1)[inverse.reshape(-1)]
+        changed = np.any(ratio < 1.0, axis=1)
+        if not np.any(changed):
+            return None
+        out = self._vis.copy()
+        out[near[changed]] *= ratio[changed]
+        touched = np.zeros(nv, dtype=bool)
+        touched[near[changed]] = True
+        tri_flag = np.zeros(static.n_triangles, dtype=bool)
+        tri_flag[static_tris] = touched[corner].any(axis=1)
+        return out, tri_flag
 
     def _moving_spheres(self) -> list[tuple[NDArray[np.float64], float]]:
         """Bounding sphere (centre [m], radius [m]) of each moving geom as posed now."""
@@ -563,14 +609,17 @@ class SpectralRenderer:
         lap("terms: cosines")
         if ni.size:
             eps = np.float32(self.options.shadow_offset_m)
-            off = np.take(cf, ni)
-            off = np.copysign(eps, off)
-            o = np.take(n_f, ni, axis=0)
-            o *= off[:, None]
-            o += np.take(p, ni, axis=0)
+            every = ni.size == k  # the shadow test covers every pixel: no gathers
+            off = np.copysign(eps, cf if every else np.take(cf, ni))
+            o = n_f * off[:, None] if every else np.take(n_f, ni, axis=0) * off[:, None]
+            o += p if every else np.take(p, ni, axis=0)
             mm = self.caster.moving_mask_parallel(o, s)
             lap("terms: shadow setup")
-            sun_vis[ni] = ~self.caster.occluded(o, np.broadcast_to(s, o.shape), moving_mask=mm)
+            occ = self.caster.occluded(o, np.broadcast_to(s, o.shape), moving_mask=mm)
+            if every:
+                sun_vis = ~occ
+            else:
+                sun_vis[ni] = ~occ
             lap("embree shadow rays")
         g_dir = np.abs(cs)
         g_dir *= sun_vis
@@ -585,35 +634,50 @@ class SpectralRenderer:
         part = sub(hits.part)
         st = np.nonzero(part == STATIC)[0]
         if st.size:
+            all_static = st.size == k
             ist = st if full else np.take(idx, st)
-            tri = np.take(hits.tri, ist)
-            seen = np.flatnonzero(np.bincount(tri, minlength=self.geometry.static.n_triangles))
+            tri = hits.tri if (full and all_static) else np.take(hits.tri, ist)
+            uv = hits.uv if (full and all_static) else np.take(hits.uv, ist, axis=0)
+            tr_st = trans if all_static else np.take(trans, st)
             lap("terms: direct")
-            packed = self._vertex_visibility(seen)
+            seen = np.flatnonzero(np.bincount(tri, minlength=self.geometry.static.n_triangles))
+            moved = self._moving_sky(seen)
             lap("moving sky occlusion")
-            corners = np.take(self.geometry.static.faces, tri, axis=0).ravel()
-            b = np.take(hits.bary, ist, axis=0)
-            tr_st = np.take(trans, st)
-            op = np.nonzero(~tr_st)[0]
-            if op.size:
-                side0 = np.take(packed[:, [0, 2]], corners.reshape(-1, 3)[op].ravel(), axis=0)
-                per = np.einsum("nkj,nk->jn", side0.reshape(-1, 3, 2), np.take(b, op, axis=0))
-                rows = np.take(st, op)
-                vis_sky[rows] = per[0]
-                vis_gnd[rows] = per[1]
-            lv = np.nonzero(tr_st)[0]
-            if lv.size:
-                both = np.take(packed, corners.reshape(-1, 3)[lv].ravel(), axis=0)
-                per = np.einsum("nkj,nk->nj", both.reshape(-1, 3, 4), np.take(b, lv, axis=0))
-                back = ~np.take(front, np.take(st, lv))  # viewer on side 1: swap the sides
+            # every static pixel from the side-0 table, then leaves from the two-sided one
+            per0 = _interpolate(np.take(self._tri_vis0, tri, axis=0), uv)
+            if all_static:
+                vis_sky, vis_gnd = np.ascontiguousarray(per0[:, 0]), np.ascontiguousarray(
+                    per0[:, 1])
+            else:
+                vis_sky[st] = per0[:, 0]
+                vis_gnd[st] = per0[:, 1]
+
+            def two_sided(rows_st: NDArray[np.int64], table_rows: F32) -> None:
+                nonlocal far_sky, far_gnd
+                per = _interpolate(table_rows, np.take(uv, rows_st, axis=0))
+                rows = np.take(st, rows_st)
+                back = ~np.take(front, rows) & np.take(trans, rows)  # viewer on side 1: swap
                 per[back] = per[back][:, [1, 0, 3, 2]]
-                rows = np.take(st, lv)
                 vis_sky[rows] = per[:, 0]
                 vis_gnd[rows] = per[:, 2]
-                far_sky = np.ones(k, np.float32)
-                far_gnd = np.ones(k, np.float32)
-                far_sky[rows] = per[:, 1]
-                far_gnd[rows] = per[:, 3]
+                if np.any(np.take(trans, rows)):
+                    if far_sky is None or far_gnd is None:
+                        far_sky = np.ones(k, np.float32)
+                        far_gnd = np.ones(k, np.float32)
+                    far_sky[rows] = per[:, 1]
+                    far_gnd[rows] = per[:, 3]
+
+            lv = np.nonzero(tr_st)[0]
+            if lv.size:
+                two_sided(lv, np.take(self._tri_vis, np.take(tri, lv), axis=0))
+            if moved is not None:
+                # pixels on triangles whose corners the arm shades: tables of the moved values
+                vis_v, tri_flag = moved
+                fix = np.nonzero(np.take(tri_flag, tri))[0]
+                if fix.size:
+                    f_tris, where = np.unique(np.take(tri, fix), return_inverse=True)
+                    _, t_moved = _triangle_tables(vis_v, self.geometry.static.faces[f_tris])
+                    two_sided(fix, t_moved[where.reshape(-1)])
         lap("terms: visibility")
         if self._illum.sky == "isotropic":
             up = n_s[:, 2] + np.float32(1.0)

@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 from twin.config.schema import RGBDConfig
 from twin.sensors.illumination import ChannelSet
 from twin.sensors.noise import add_depth_noise, frame_rng
+from twin.sensors.raycast import blas_single_threaded
 from twin.sensors.renderer import RenderResult, SpectralRenderer
 from twin.types import CameraIntrinsics, Pose, RGBDFrame
 
@@ -81,43 +82,55 @@ def color_T_depth() -> Pose:
 
 def in_depth_footprint(points_depth: NDArray) -> NDArray[np.bool_]:
     """(N,) points (N, 3) of the depth camera frame inside its hexagonal NFOV footprint."""
-    p = np.asarray(points_depth, dtype=np.float64)
+    p = np.asarray(points_depth, dtype=np.float32)
     z = p[:, 2]
     ok = z > 0
-    zs = np.where(ok, z, 1.0)
-    u = np.abs(p[:, 0] / zs)
-    v = np.abs(p[:, 1] / zs)
-    a = np.tan(np.radians(DEPTH_HFOV_DEG / 2.0))
-    b = np.tan(np.radians(DEPTH_VFOV_DEG / 2.0))
-    return ok & (v <= b) & (u <= a * (1.0 - v / (2.0 * b)))
+    inv = np.float32(1.0) / np.where(ok, z, np.float32(1.0))
+    u = np.abs(p[:, 0]) * inv
+    v = np.abs(p[:, 1]) * inv
+    a = np.float32(np.tan(np.radians(DEPTH_HFOV_DEG / 2.0)))
+    b = np.float32(np.tan(np.radians(DEPTH_VFOV_DEG / 2.0)))
+    return ok & (v <= b) & (u <= a * (np.float32(1.0) - v / (np.float32(2.0) * b)))
 
 
 def depth_edges(z_m: NDArray, jump_rel: float = EDGE_JUMP_REL) -> NDArray[np.bool_]:
     """(H, W) pixels on a depth edge: a 4-neighbour is missing (non-finite) or its depth
     differs by more than ``jump_rel`` × this pixel's depth."""
-    z = np.asarray(z_m, dtype=np.float64)
+    z = np.asarray(z_m, dtype=np.float32)
     finite = np.isfinite(z)
-    zz = np.where(finite, z, 0.0)
+    zz = np.where(finite, z, np.float32(0.0))
+    tol = np.float32(jump_rel) * zz
     edge = np.zeros(z.shape, dtype=bool)
-    tol = jump_rel * zz
     for axis in (0, 1):
-        for shift in (1, -1):
-            nb = np.roll(zz, shift, axis=axis)
-            nb_ok = np.roll(finite, shift, axis=axis)
-            e = ~nb_ok | (np.abs(nb - zz) > tol)
-            # np.roll wraps around: the wrapped border row/column has no neighbour there
-            sl: list[slice | int] = [slice(None), slice(None)]
-            sl[axis] = 0 if shift == 1 else -1
-            e[tuple(sl)] = False
-            edge |= e
+        a = [slice(None), slice(None)]
+        b = [slice(None), slice(None)]
+        a[axis] = slice(1, None)
+        b[axis] = slice(None, -1)
+        ta, tb = tuple(a), tuple(b)
+        jump = np.abs(zz[ta] - zz[tb])
+        miss = ~(finite[ta] & finite[tb])
+        edge[ta] |= miss | (jump > tol[ta])  # the pixel after the step sees its neighbour
+        edge[tb] |= miss | (jump > tol[tb])  # and the pixel before it
     return edge & finite
 
 
+_SRGB_LUT: list[NDArray[np.uint8]] = []
+
+
 def srgb8_from_linear(linear: NDArray) -> NDArray[np.uint8]:
-    """(3, H, W) linear sRGB → (H, W, 3) uint8 with the sRGB transfer function."""
+    """(3, H, W) linear sRGB → (H, W, 3) uint8 with the sRGB transfer function.
+
+    ``twin.spectra.colour`` (``linear_to_srgb`` then ``srgb_to_uint8``) evaluated once on a
+    65536-step grid of [0, 1] and looked up: identical to the direct evaluation except where
+    the 1/65535 input step straddles a code boundary (at most 1 code, in the darkest tones).
+    """
     from twin.spectra.colour import linear_to_srgb, srgb_to_uint8
 
-    return srgb_to_uint8(linear_to_srgb(np.moveaxis(np.asarray(linear), 0, -1)))
+    if not _SRGB_LUT:
+        _SRGB_LUT.append(srgb_to_uint8(linear_to_srgb(np.linspace(0.0, 1.0, 65536))))
+    x = np.clip(np.moveaxis(np.asarray(linear, dtype=np.float32), 0, -1), 0.0, 1.0)
+    idx = (x * np.float32(65535.0) + np.float32(0.5)).astype(np.uint16)
+    return np.take(_SRGB_LUT[0], idx)
 
 
 @dataclass(frozen=True)
@@ -166,30 +179,30 @@ class RGBDCamera:
         hits = res.hits
         hit = hits.hit
         world_T_depth = res.world_T_cam @ self.color_T_depth
-        depth_T_world = world_T_depth.inverse()
-        p_world = hits.points.astype(np.float64)
-        p_depth = depth_T_world.apply(p_world)
+        o = world_T_depth.translation.astype(np.float32)
+        rel = hits.points - o  # from the depth camera to each point, world frame
+        p_depth = rel @ world_T_depth.rotation.astype(np.float32)  # = R^T (p - o), row form
         footprint = in_depth_footprint(p_depth) & hit
         z_d = p_depth[:, 2]
-        in_range = (z_d >= self.cfg.depth_min_m) & (z_d <= self.cfg.depth_max_m)
-        o = world_T_depth.translation
-        to_cam = o - p_world
-        dist = np.linalg.norm(to_cam, axis=1)
-        dist_safe = np.where(dist > 0, dist, 1.0)
-        u = to_cam / dist_safe[:, None]
-        cos_inc = np.abs(np.einsum("ij,ij->i", hits.face_normal.astype(np.float64), u))
-        not_grazing = cos_inc >= np.cos(np.radians(self.cfg.grazing_limit_deg))
-        # line of sight from the depth camera: segments that stop 1 mm short of the point
+        in_range = (z_d >= np.float32(self.cfg.depth_min_m)) & (z_d <= np.float32(
+            self.cfg.depth_max_m))
+        dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
+        dist = np.where(dist > 0, dist, np.float32(1.0))
+        cos_inc = np.abs(np.einsum("ij,ij->i", hits.face_normal, rel)) / dist
+        not_grazing = cos_inc >= np.float32(np.cos(np.radians(self.cfg.grazing_limit_deg)))
+        # line of sight from the depth camera: segments from 'near' in front of it to 1 mm
+        # short of the point
         cand = np.nonzero(footprint & in_range & not_grazing)[0]
         visible = np.zeros(h * w, dtype=bool)
         if cand.size:
-            near = self.renderer.options.near_m
-            start = o[None, :] - u[cand] * near
-            end = p_world[cand] + u[cand] * 1e-3
-            seg = end - start
+            near = np.float32(self.renderer.options.near_m)
+            rc = np.take(rel, cand, axis=0)
+            inv = (np.float32(1.0) / np.take(dist, cand))[:, None]
+            start = rc * (near * inv)
+            start += o
+            seg = rc * (np.float32(1.0) - (near + np.float32(1e-3)) * inv)
             caster = self.renderer.caster
-            mask = caster.moving_mask_from_point(o, world_T_depth.rotation[:, 2],
-                                                 -u[cand].astype(np.float32), near)
+            mask = caster.moving_mask_from_point(o, world_T_depth.rotation[:, 2], rc, float(near))
             visible[cand] = ~caster.occluded(start, seg, tfar=1.0, moving_mask=mask)
         not_edge = ~depth_edges(res.depth_m)
         shape = (h, w)
@@ -209,18 +222,22 @@ class RGBDCamera:
     def capture(self, data: mujoco.MjData, world_T_cam: Pose, *, frame_index: int = 0,
                 stamp_s: float = 0.0, irradiance_scale: float = 1.0) -> RGBDFrame:
         """Render colour and depth from ``world_T_cam`` (the colour camera's OpenCV frame)."""
+        with blas_single_threaded():
+            return self._capture(data, world_T_cam, frame_index, stamp_s, irradiance_scale)
+
+    def _capture(self, data: mujoco.MjData, world_T_cam: Pose, frame_index: int,
+                 stamp_s: float, irradiance_scale: float) -> RGBDFrame:
         res = self.renderer.render(data, world_T_cam, self._intrinsics, self.channels,
                                    irradiance_scale=irradiance_scale)
         rgb = self.colour(res)
         validity = self.depth_validity(res)
         valid = validity.valid
-        z = res.depth_m.astype(np.float64)
+        z = res.depth_m[valid].astype(np.float64)
         if self.noise and self.cfg.depth_noise_mm_at_1m > 0:
             rng = frame_rng(self.seed, frame_index, "rgbd/depth")
-            z = np.where(valid, add_depth_noise(np.where(valid, z, 0.0),
-                                                self.cfg.depth_noise_mm_at_1m, rng), 0.0)
-        depth_mm = np.zeros(z.shape, dtype=np.uint16)
-        depth_mm[valid] = np.clip(np.rint(z[valid] * 1e3), 1, 65535).astype(np.uint16)
+            z = add_depth_noise(z, self.cfg.depth_noise_mm_at_1m, rng)
+        depth_mm = np.zeros(valid.shape, dtype=np.uint16)
+        depth_mm[valid] = np.clip(np.rint(z * 1e3), 1, 65535).astype(np.uint16)
         base_T_cam = self.renderer.scene.world_T_base.inverse() @ world_T_cam
         return RGBDFrame(rgb=rgb, depth_mm=depth_mm, intrinsics=self._intrinsics,
                          base_T_cam=base_T_cam, stamp_s=float(stamp_s), labels=res.labels)
