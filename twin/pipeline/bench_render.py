@@ -1,0 +1,26 @@
+"""``twin bench render``: MS and RGB-D frame times as ratios to the bare Embree cast of the same
+rays, measured in one run (:func:`twin.sensors.bench.bench_render`)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from twin.config import load_scenario
+from twin.outputs import RunDir
+
+
+def run_bench_render(scenario_path: str, out: str | Path, repeats: int = 5
+                     ) -> dict[str, object]:
+    from twin.sensors.bench import bench_render
+
+    scenario = load_scenario(scenario_path)
+    run = RunDir(out)
+    metrics: dict[str, object] = {"scenario": scenario.name, "repeats": repeats,
+                                  "cpu_count": os.cpu_count(),
+                                  "load_average_1min_at_start": os.getloadavg()[0]}
+    metrics |= bench_render(scenario, repeats=repeats)
+    metrics["ms_goal_met"] = bool(metrics["ms_render_over_cast"] <= metrics["ms_goal_ratio"])
+    metrics["rgbd_goal_met"] = bool(metrics["rgbd_frame_s"] < metrics["rgbd_goal_s"])
+    run.add_metrics(metrics)
+    return run.metrics
