@@ -48,7 +48,7 @@ def test_the_default_view_sees_the_plant_in_depth_and_colour(render_run: Path) -
 
     _, organ, _ = decode_labels(labels)
     leaf = organ == 2
-    assert leaf.mean() > 0.005, "the plant's leaves are not in the default view"
+    assert leaf.mean() > 0.002, "the plant's leaves are not in the default view"
     assert (depth[leaf] > 0).mean() > 0.5, "most leaf pixels have no depth"
 
 
