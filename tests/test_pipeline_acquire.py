@@ -1,0 +1,142 @@
+"""The seed's adaptive acquisition in the twin: filters, bad input, and whole runs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twin.cli import main
+from twin.config import Scenario, from_dict, load_scenario
+from twin.errors import PlanningError
+from twin.pipeline.acquire import ROI_RADIUS_M, SOIL_CLEARANCE_M, Acquisition
+from twin.sim.backend import SimBackend
+from twin.types import Band, CameraIntrinsics, Pose, SpectralFrame
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def acquisition() -> Acquisition:
+    return Acquisition(SimBackend(load_scenario(str(ROOT / "scenarios" / "tomato.toml"))))
+
+
+def test_pass_through_filter_keeps_the_plant_not_soil_or_props(acquisition: Acquisition
+                                                               ) -> None:
+    axis = acquisition.pot_axis_base
+    pts = np.array([axis + (0.0, 0.0, 0.10),              # stem
+                    axis + (0.05, 0.05, 0.20),            # a leaf
+                    axis + (0.0, 0.0, SOIL_CLEARANCE_M / 2),   # soil
+                    axis + (ROI_RADIUS_M + 0.01, 0.0, 0.1),     # beside the pot
+                    axis + (0.0, 0.0, 0.9)])              # far above
+    assert acquisition._plant_mask(pts).tolist() == [True, True, False, False, False]
+
+
+def test_known_static_filter_drops_ground_and_the_ugv_not_the_plant(acquisition: Acquisition
+                                                                     ) -> None:
+    world_T_base = acquisition.scene.world_T_base
+    world = np.array([[1.5, 1.0, 0.005],    # ground far away
+                      [0.0, 0.0, 0.39],     # the UGV deck
+                      [0.72, 0.0, 0.30]])   # the plant
+    base = world_T_base.inverse().apply(world)
+    assert acquisition._on_known_static(base).tolist() == [True, True, False]
+
+
+def test_self_filter_drops_points_on_the_arm(acquisition: Acquisition) -> None:
+    centres, radii = acquisition.world.collision.arm_spheres(acquisition.backend.arm.q)
+    on_arm = centres[len(centres) // 2]
+    far = acquisition.pot_axis_base + (0.0, 0.0, 0.1)
+    assert acquisition._on_the_arm(np.array([on_arm, far])).tolist() == [True, False]
+
+
+def test_ms_visibility_rejects_points_hidden_from_the_ms_camera(acquisition: Acquisition
+                                                                ) -> None:
+    intr = CameraIntrinsics.from_fov(40, 20, 16.0)
+    bands = tuple(Band(i, 660.0 + 12 * i, 12.0) for i in range(3))
+    dn = np.arange(3 * 20 * 40, dtype=np.uint16).reshape(3, 20, 40) + 100
+    frame = SpectralFrame(dn, np.full_like(dn, 40), bands, 1e-3, 10, intr, Pose.identity(), 0.0)
+    ms_axis_point = acquisition.ms_T[:3, 3]  # the MS camera's origin in the RGB-D frame
+    near = ms_axis_point + (0.0, 0.0, 0.5)
+    behind = ms_axis_point + (0.0, 0.0, 0.8)   # on the same MS pixel, hidden by `near`
+    outside = ms_axis_point + (0.5, 0.0, 0.5)  # far outside the 16° field of view
+    pts = np.array([near, behind, outside])
+    seen, values = acquisition._ms_visibility(pts, np.ones(3, bool), frame)
+    assert seen.tolist() == [True, False, False]
+    u, v = int(intr.cx), int(intr.cy)
+    np.testing.assert_array_equal(values[0], dn[:, v, u].astype(float) - 40)
+    assert np.isnan(values[1:]).all()
+
+
+def test_a_plant_out_of_reach_is_a_clear_error_not_a_hang() -> None:
+    s = from_dict(Scenario, {"schema_version": 1, "plant": {"position_m": [2.5, 0.0]},
+                             "layout": {"hemisphere_position_m": [2.4, -0.3, 0.25],
+                                        "panel_position_m": [2.4, 0.3, 0.25]}})
+    acq = Acquisition(SimBackend(s))
+    with pytest.raises(PlanningError, match="no starting view"):
+        acq.run(("fvp",))
+
+
+def test_bad_views_option_is_one_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture
+                                             ) -> None:
+    code = main(["acquire", str(ROOT / "scenarios" / "tomato.toml"), "--out", str(tmp_path),
+                 "--views", "fvp,xyz"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "--views" in err and "avp" in err and "Traceback" not in err
+
+
+@pytest.fixture(scope="module")
+def fvp_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
+    out = tmp_path_factory.mktemp("acquire_fvp")
+    assert main(["acquire", str(ROOT / "scenarios" / "tomato.toml"), "--out", str(out),
+                 "--views", "fvp"]) == 0
+    for name in ("fused.ply", "viewpoints.json", "paths.json", "coverage.png",
+                 "acquire.rrd"):
+        assert (out / name).stat().st_size > 0, name
+    metrics = json.loads((out / "metrics.json").read_text())
+    metrics["_out"] = str(out)
+    return metrics
+
+
+def test_fvp_run_reports_the_seed_metrics(fvp_run: dict[str, object]) -> None:
+    for key in ("coverage_rgb", "coverage_rgbms", "n_views", "n_unreachable", "joint_path_rad",
+                "exec_time_s", "inference_fvp_s", "inference_vvp_s", "inference_avp_s",
+                "planning_s", "collisions"):
+        assert key in fvp_run, key
+    assert fvp_run["collisions"] == 0
+    assert fvp_run["n_views"] >= 3  # the start view + reachable FVPs
+    assert 0.4 < fvp_run["coverage_rgb"] <= 1.0
+    assert fvp_run["coverage_rgbms"] < fvp_run["coverage_rgb"]
+    assert fvp_run["exec_time_s"] == pytest.approx(fvp_run["sim_time_s"])
+
+
+def test_fvp_viewpoints_and_paths_are_consistent(fvp_run: dict[str, object]) -> None:
+    out = Path(str(fvp_run["_out"]))
+    rows = json.loads((out / "viewpoints.json").read_text())
+    fvps = [r for r in rows if r["step"] == "fvp"]
+    assert len(fvps) == 5  # one per AABB face but the bottom
+    unreachable = [r for r in fvps if not r["reachable"]]
+    assert len(unreachable) == fvp_run["n_unreachable_fvp"]
+    assert all(r["reason"] for r in unreachable)
+    paths = [p for p in json.loads((out / "paths.json").read_text()) if "waypoints_rad" in p]
+    total = sum(p["joint_path_rad"] for p in paths)
+    assert total == pytest.approx(fvp_run["joint_path_rad"])
+    for p in paths:
+        w = np.asarray(p["waypoints_rad"])
+        speed = 1.55
+        assert p["execution_time_s"] == pytest.approx(
+            np.abs(np.diff(w, axis=0)).max(axis=1).sum() / speed)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("species", ["perilla", "tomato", "rapeseed"])
+def test_fvp_vvp_avp_reaches_the_seed_coverage(species: str, tmp_path: Path) -> None:
+    scenario = str(ROOT / "scenarios" / f"{species}.toml")
+    assert main(["acquire", scenario, "--out", str(tmp_path / "all")]) == 0
+    m = json.loads((tmp_path / "all" / "metrics.json").read_text())
+    assert m["collisions"] == 0
+    assert m["coverage_rgb"] >= 0.97
+    assert m["coverage_rgb"] > m["coverage_rgb_fvp"]
+    assert m["coverage_rgbms"] < m["coverage_rgb"]
