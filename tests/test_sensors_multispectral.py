@@ -80,6 +80,19 @@ def test_shot_noise_is_poisson_in_every_regime(mean_e: float) -> None:
         assert np.mean(e == 0) == pytest.approx(np.exp(-mean_e), abs=3e-3)
 
 
+@pytest.mark.parametrize(("lo", "hi"), [(0.5, 20.0), (40.0, 900.0), (10.0, 5000.0)])
+def test_shot_noise_of_varying_means_is_poisson(lo: float, hi: float) -> None:
+    """Mixed means (inversion walk, numpy Poisson and Gaussian paths): e - μ has mean 0 and
+    variance mean(μ)."""
+    model = PixelNoiseModel(read_noise_e=0.0, dark_current_e_s=0.0, full_well_e=1e5,
+                            bit_depth=16, black_level_dn=0.0)
+    mu = np.random.default_rng(4).uniform(lo, hi, 400_000)
+    e = model.sample_electrons(mu, 1e-3, frame_rng(1, 3, "shot")).astype(np.float64)
+    r = e - mu
+    assert abs(r.mean()) < 4.0 * np.sqrt(mu.mean() / mu.size)
+    assert r.var() == pytest.approx(mu.mean(), rel=0.02)
+
+
 def test_frame_streams_are_deterministic_and_independent() -> None:
     a = frame_rng(3, 5, "ms/light").random(4)
     np.testing.assert_array_equal(a, frame_rng(3, 5, "ms/light").random(4))

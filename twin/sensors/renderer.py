@@ -11,9 +11,15 @@ so the arm and sensor head cast shadows), and gives the radiance of every channe
 :class:`~twin.sensors.illumination.ChannelSet` plus z-depth, hits and labels. Rays that miss
 see the sky (above the horizon) or the distant ground (below).
 
-Baked per scene (valid for any sun): the visibility bits. Per illumination: the sky-weighted
-visibility fractions and the coefficient tables. Per frame: the moving geometry, the pixel
-rays, the shadow rays and the moving geometry's share of each visible vertex's sky.
+Baked per scene (valid for any sun): the sky/ground visibility bits of every static vertex.
+Per illumination: the sky-weighted visibility fractions, their per-triangle interpolation
+tables and the spectral coefficient tables. Per frame: the moving geometry, the pixel rays,
+one shadow ray per lit pixel, and the moving geometry's share of the sky of the visible
+vertices near it. Sun visibility is deliberately not baked: a shadow ray per pixel costs about
+half a primary cast and keeps shadow edges exact at the MS camera's ~0.3 mm pixels, where a
+per-vertex bake would smear them across triangles of up to ``max_edge_m``.
+
+``SpectralRenderer.last_timings`` holds the seconds per stage of the last render.
 """
 
 from __future__ import annotations
@@ -331,10 +337,10 @@ def _triangle_tables(vis: F32, faces: NDArray[np.int32]) -> tuple[F32, F32]:
 
 def _interpolate(table_rows: F32, uv: F32) -> F32:
     """(n, k) values ``T0 + u·T1 + v·T2`` of gathered table rows (n, 3, k) at uv (n, 2)."""
-    out = table_rows[:, 1] * uv[:, :1]
-    out += table_rows[:, 2] * uv[:, 1:]
-    out += table_rows[:, 0]
-    return out
+    w = np.empty((uv.shape[0], 3), np.float32)
+    w[:, 0] = 1.0
+    w[:, 1:] = uv
+    return np.einsum("nkj,nk->nj", table_rows, w)
 
 
 class SpectralRenderer:
