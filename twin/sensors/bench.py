@@ -1,8 +1,9 @@
 """``twin bench render``: the renderer's speed as ratios measured in one run.
 
 :func:`bench_render` builds a scenario's scene, puts the arm where its RGB-D camera looks at
-the plant from the acquisition sight distance (the MS camera rides along), and times, each the
-median of ``repeats`` runs in this process:
+the plant from the acquisition sight distance (the MS camera rides along), and times in this
+process, interleaved so that every ratio compares runs made back to back under the same load
+(medians of ``3 × repeats`` MS and ``repeats`` RGB-D rounds):
 
 * the bare Embree primary cast of the MS frame's rays and of the RGB-D frame's rays (one
   ``RaycastingScene.cast_rays`` call each, no shading);
@@ -36,13 +37,10 @@ MS_GOAL_RATIO = 4.0
 RGBD_GOAL_S = 0.5
 
 
-def _median_time(fn: Callable[[], object], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
+def _seconds(fn: Callable[[], object]) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
 
 
 def aim_rgbd_camera(scene: Scene, data: mujoco.MjData, eye_world_m: np.ndarray,
@@ -125,16 +123,28 @@ def bench_render(scenario: Scenario | None = None, *, repeats: int = 5,
     # warm-up (first-call allocations and coefficient tables)
     ms.capture(data, world_T_ms)
     rgbd.capture(data, world_T_rgbd)
-    out["ms_cast_s"] = _median_time(bare_cast(world_T_ms, ms.intrinsics()), repeats)
-    out["ms_render_s"] = _median_time(
-        lambda: renderer.render(data, world_T_ms, ms.intrinsics(), ms.channels), repeats)
+    ms_cast = bare_cast(world_T_ms, ms.intrinsics())
+    rgbd_cast = bare_cast(world_T_rgbd, rgbd.intrinsics())
+    # interleaved: each ratio compares runs made back to back, under the same machine load
+    rows = []
+    for _ in range(3 * repeats):
+        rows.append((_seconds(ms_cast),
+                     _seconds(lambda: renderer.render(data, world_T_ms, ms.intrinsics(),
+                                                      ms.channels)),
+                     _seconds(lambda: ms.capture(data, world_T_ms))))
+    ms_t = np.array(rows)
     stages = dict(renderer.last_timings)
-    out["ms_frame_s"] = _median_time(lambda: ms.capture(data, world_T_ms), repeats)
-    out["rgbd_cast_s"] = _median_time(bare_cast(world_T_rgbd, rgbd.intrinsics()), repeats)
-    out["rgbd_frame_s"] = _median_time(lambda: rgbd.capture(data, world_T_rgbd), repeats)
-    out["ms_render_over_cast"] = out["ms_render_s"] / out["ms_cast_s"]
-    out["ms_frame_over_cast"] = out["ms_frame_s"] / out["ms_cast_s"]
-    out["rgbd_frame_over_cast"] = out["rgbd_frame_s"] / out["rgbd_cast_s"]
+    rows = [(_seconds(rgbd_cast), _seconds(lambda: rgbd.capture(data, world_T_rgbd)))
+            for _ in range(repeats)]
+    rgbd_t = np.array(rows)
+    out["ms_cast_s"] = float(np.median(ms_t[:, 0]))
+    out["ms_render_s"] = float(np.median(ms_t[:, 1]))
+    out["ms_frame_s"] = float(np.median(ms_t[:, 2]))
+    out["rgbd_cast_s"] = float(np.median(rgbd_t[:, 0]))
+    out["rgbd_frame_s"] = float(np.median(rgbd_t[:, 1]))
+    out["ms_render_over_cast"] = float(np.median(ms_t[:, 1] / ms_t[:, 0]))
+    out["ms_frame_over_cast"] = float(np.median(ms_t[:, 2] / ms_t[:, 0]))
+    out["rgbd_frame_over_cast"] = float(np.median(rgbd_t[:, 1] / rgbd_t[:, 0]))
     out["ms_goal_ratio"] = MS_GOAL_RATIO
     out["rgbd_goal_s"] = RGBD_GOAL_S
     for name, sec in stages.items():

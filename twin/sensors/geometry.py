@@ -115,6 +115,9 @@ class TriangleSet:
         face_normals: (m, 3) float32 unit right-hand normals ``(v1-v0)×(v2-v0)`` (derived).
         smooth: (m,) bool, some corner normal differs from the face normal (derived): only
             these triangles need interpolated shading normals.
+        geom_spans: ``(geom id, first face, end face, first vertex, end vertex)`` of each run
+            of consecutive triangles of one geom (derived; :func:`pose_meshes` lays geoms out
+            contiguously).
     """
 
     vertices: F32
@@ -125,6 +128,7 @@ class TriangleSet:
     closed: NDArray[np.bool_]
     face_normals: F32 = field(init=False, repr=False)
     smooth: NDArray[np.bool_] = field(init=False, repr=False)
+    geom_spans: tuple[tuple[int, int, int, int, int], ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         v = np.ascontiguousarray(self.vertices, dtype=np.float32)
@@ -153,6 +157,14 @@ class TriangleSet:
         vn = self.vertex_normals[f] if m else np.zeros((0, 3, 3), np.float32)
         dev = np.einsum("mkj,mj->mk", vn.astype(np.float64), fn) if m else np.zeros((0, 3))
         object.__setattr__(self, "smooth", np.any(dev < 1.0 - 1e-6, axis=1))
+        g = self.geom
+        spans: tuple[tuple[int, int, int, int, int], ...] = ()
+        if m:
+            starts = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+            ends = np.r_[starts[1:], m]
+            spans = tuple((int(g[a]), int(a), int(b), int(f[a:b].min()), int(f[a:b].max()) + 1)
+                          for a, b in zip(starts, ends, strict=True))
+        object.__setattr__(self, "geom_spans", spans)
 
     @property
     def n_triangles(self) -> int:
@@ -466,13 +478,25 @@ class SceneGeometry:
         self.max_edge_m = float(max_edge_m)
         self._local = {g: tessellate_geom(model, g, max_edge_m) for g in ids}
         self.static = pose_meshes(((g, self._local[g]) for g in self.static_ids), data)
+        self._moving_cache: tuple[bytes, TriangleSet] | None = None
 
     def local_mesh(self, geom_id: int) -> LocalMesh:
         return self._local[int(geom_id)]
 
     def moving(self, data: mujoco.MjData) -> TriangleSet:
-        """The moving geoms posed by ``data`` (empty if there are none)."""
-        return pose_meshes(((g, self._local[g]) for g in self.moving_ids), data)
+        """The moving geoms posed by ``data`` (empty if there are none).
+
+        The same poses give the same (cached) :class:`TriangleSet` object, so two cameras
+        rendering one arm configuration share it.
+        """
+        ids = self.moving_ids
+        key = (np.asarray(data.geom_xpos)[ids].tobytes()
+               + np.asarray(data.geom_xmat)[ids].tobytes())
+        if self._moving_cache is not None and self._moving_cache[0] == key:
+            return self._moving_cache[1]
+        tris = pose_meshes(((g, self._local[g]) for g in ids), data)
+        self._moving_cache = (key, tris)
+        return tris
 
 
 def plant_mesh_world_residual(model: mujoco.MjModel, data: mujoco.MjData, geom_id: int,

@@ -263,16 +263,25 @@ def shade(terms: F32, surface: NDArray[np.integer], table: F32) -> F32:
     if kinds.size == 1:
         return table[kinds[0]].T @ terms
     used = [j for j in range(terms.shape[0]) if np.any(table[kinds, j] != 0)]
-    if c * len(used) <= 24:
+    if c <= 4:
+        # rows 0-2 (lit side) are dense; the far-side and specular rows are non-zero on few
+        # pixels (leaves, glossy surfaces): add them on those pixels only
         out = np.zeros((c, n), np.float32)
-        for j in used:
-            row = terms[j]
-            if not row.any():
-                continue
+        dense = [j for j in used if j < 3]
+        sparse = [j for j in used if j >= 3]
+        for j in dense:
             for ch in range(c):
                 coef = np.take(np.ascontiguousarray(table[:, j, ch]), surface)
-                coef *= row
+                coef *= terms[j]
                 out[ch] += coef
+        if sparse:
+            rows = np.nonzero(np.any(terms[sparse] != 0, axis=0))[0]
+            surf_rows = np.take(surface, rows)
+            for j in sparse:
+                tj = np.take(terms[j], rows)
+                for ch in range(c):
+                    out[ch, rows] += np.take(np.ascontiguousarray(table[:, j, ch]),
+                                             surf_rows) * tj
         return out
     key = surface.astype(np.int16) if table.shape[0] < 2**15 else surface
     order = np.argsort(key, kind="stable")

@@ -132,10 +132,11 @@ class MSCamera:
     def intrinsics(self) -> CameraIntrinsics:
         return self._intrinsics
 
-    def electron_rate(self, radiance: NDArray) -> NDArray[np.float64]:
+    def electron_rate(self, radiance: NDArray) -> NDArray[np.float32]:
         """(B, ...) photo-electron rate [e- s-1] of band-average radiance (B, ...)."""
-        r = np.asarray(radiance, dtype=np.float64)
-        return r * self.electrons_per_radiance.reshape((-1,) + (1,) * (r.ndim - 1))
+        r = np.asarray(radiance, dtype=np.float32)
+        k = self.electrons_per_radiance.astype(np.float32)
+        return r * k.reshape((-1,) + (1,) * (r.ndim - 1))
 
     def auto_exposure_s(self, rate: NDArray, reference: NDArray[np.bool_]) -> float:
         """Exposure [s] putting the brightest reference pixel at 80 % of full scale.
@@ -179,8 +180,10 @@ class MSCamera:
             exposure_s = self.auto_exposure_s(rate, reference)
         rng = frame_rng(self.seed, frame_index, "ms/light") if self.noise else None
         rng_dark = frame_rng(self.seed, frame_index, "ms/dark") if self.noise else None
-        dn = self.pixel.capture(rate * exposure_s, exposure_s, rng).reshape(b, h, w)
-        dark = self.pixel.capture(np.zeros_like(rate), exposure_s, rng_dark).reshape(b, h, w)
+        rate *= np.float32(exposure_s)  # now the mean signal [e-]
+        dn = self.pixel.capture(rate, exposure_s, rng).reshape(b, h, w)
+        dark = self.pixel.capture(np.zeros(rate.shape, np.float32), exposure_s,
+                                  rng_dark).reshape(b, h, w)
         saturated = float(np.mean(dn == self.pixel.max_dn))
         if saturated > SATURATION_ERROR_FRACTION:
             raise RenderError(f"an exposure of {exposure_s * 1e3:.4g} ms saturates "

@@ -108,8 +108,9 @@ class PixelNoiseModel:
         Gaussian draw carry shot and read noise together. Same inputs and generator state,
         same bytes.
         """
-        mu = self.mean_electrons(signal_e, exposure_s).astype(np.float32)
-        if np.any(mu < 0) or not np.all(np.isfinite(mu)):
+        mu = np.asarray(signal_e, dtype=np.float32) + np.float32(self.dark_current_e_s
+                                                                 * exposure_s)
+        if mu.size and not (float(mu.min()) >= 0.0 and np.isfinite(float(mu.max()))):
             raise ValueError("mean electrons must be finite and ≥ 0")
         flat = mu.reshape(-1)
         z = rng.standard_normal(flat.size, dtype=np.float32)

@@ -272,7 +272,9 @@ class RayCaster:
 
     def set_moving(self, moving: TriangleSet, extra: NDArray[np.int32] | None = None) -> None:
         """Replace the moving triangles (re-posed arm / sensor head) and their extra tags
-        (same columns as the static set's)."""
+        (same columns as the static set's); the same set object again is a no-op."""
+        if moving is self._moving.tris and moving.n_triangles:
+            return
         if (0 if extra is None else int(np.shape(extra)[1])) != self._n_extra:
             raise ValueError(f"moving extra tags need {self._n_extra} columns like the static "
                              "set's")
@@ -326,8 +328,8 @@ class RayCaster:
         basis = _basis(axis)
         rel = (mv.vertices.astype(np.float64) - np.asarray(origin, dtype=np.float64)) @ basis
         boxes = []
-        for g in np.unique(mv.geom):
-            corners = rel[mv.faces[mv.geom == g]]  # (m, 3, 3)
+        for _, f0, f1, _, _ in mv.geom_spans:
+            corners = rel[mv.faces[f0:f1]]  # (m, 3, 3)
             pts = _clip_front(corners, near)
             if pts.shape[0] == 0:
                 continue
@@ -355,8 +357,8 @@ class RayCaster:
         basis = _basis(direction)
         v = mv.vertices.astype(np.float64) @ basis
         boxes = []
-        for g in np.unique(mv.geom):
-            vg = v[np.unique(mv.faces[mv.geom == g])]
+        for _, _, _, v0, v1 in mv.geom_spans:
+            vg = v[v0:v1]
             boxes.append(np.r_[vg[:, :2].min(axis=0) - margin_m, vg[:, :2].max(axis=0) + margin_m,
                                vg[:, 2].max() + margin_m])
         bx = np.array(boxes)

@@ -95,7 +95,7 @@ class RenderOptions:
     max_edge_m: float = DEFAULT_MAX_EDGE_M
     sky_directions: int = DEFAULT_DIRECTIONS
     moving_sky_occlusion: bool = True
-    moving_sky_min_fraction: float = 1e-3
+    moving_sky_min_fraction: float = 5e-3
     specular_exponent: float = 50.0
     oren_nayar_sigma_deg: tuple[tuple[str, float], ...] = ()
     shadow_offset_m: float = 1e-4
@@ -427,7 +427,8 @@ class SpectralRenderer:
     def update_moving(self, data: mujoco.MjData) -> None:
         """Re-pose the moving geoms (arm, sensor head) from ``data``."""
         moving = self.geometry.moving(data)
-        self.caster.set_moving(moving, self._surf.tags(moving))
+        if moving is not self.caster.moving or moving.n_triangles == 0:
+            self.caster.set_moving(moving, self._surf.tags(moving))
 
     def render(self, data: mujoco.MjData, world_T_cam: Pose, intrinsics: CameraIntrinsics,
                channels: ChannelSet, *, irradiance_scale: float = 1.0) -> RenderResult:
@@ -573,11 +574,8 @@ class SpectralRenderer:
         """Bounding sphere (centre [m], radius [m]) of each moving geom as posed now."""
         mv = self.caster.moving
         out = []
-        order = np.argsort(mv.geom, kind="stable")
-        g_sorted = mv.geom[order]
-        starts = np.flatnonzero(np.r_[True, g_sorted[1:] != g_sorted[:-1]])
-        for a, b in zip(starts, np.r_[starts[1:], g_sorted.size], strict=True):
-            v = mv.vertices[np.unique(mv.faces[order[a:b]])].astype(np.float64)
+        for _, _, _, v0, v1 in mv.geom_spans:
+            v = mv.vertices[v0:v1].astype(np.float64)
             c = 0.5 * (v.min(axis=0) + v.max(axis=0))
             out.append((c, float(np.max(np.linalg.norm(v - c, axis=1)))))
         return out
@@ -649,14 +647,20 @@ class SpectralRenderer:
             seen = np.flatnonzero(np.bincount(tri, minlength=self.geometry.static.n_triangles))
             moved = self._moving_sky(seen)
             lap("moving sky occlusion")
-            # every static pixel from the side-0 table, then leaves from the two-sided one
-            per0 = _interpolate(np.take(self._tri_vis0, tri, axis=0), uv)
-            if all_static:
-                vis_sky, vis_gnd = np.ascontiguousarray(per0[:, 0]), np.ascontiguousarray(
-                    per0[:, 1])
-            else:
-                vis_sky[st] = per0[:, 0]
-                vis_gnd[st] = per0[:, 1]
+            # opaque pixels from the side-0 table, leaves from the two-sided one
+            n_leaf = int(np.count_nonzero(tr_st))
+            if n_leaf < st.size:
+                op = np.nonzero(~tr_st)[0] if n_leaf else None
+                per0 = _interpolate(np.take(self._tri_vis0, tri if op is None else
+                                            np.take(tri, op), axis=0),
+                                    uv if op is None else np.take(uv, op, axis=0))
+                if all_static and op is None:
+                    vis_sky = np.ascontiguousarray(per0[:, 0])
+                    vis_gnd = np.ascontiguousarray(per0[:, 1])
+                else:
+                    rows0 = st if op is None else np.take(st, op)
+                    vis_sky[rows0] = per0[:, 0]
+                    vis_gnd[rows0] = per0[:, 1]
 
             def two_sided(rows_st: NDArray[np.int64], table_rows: F32) -> None:
                 nonlocal far_sky, far_gnd
