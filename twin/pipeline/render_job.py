@@ -79,11 +79,11 @@ def false_colour(ms: SpectralFrame) -> np.ndarray:
 
 
 def label_colours(labels: np.ndarray) -> np.ndarray:
-    """A colour per label value (stable hash), black for 0 / background."""
+    """A colour per label value (stable hash), black where the ray hit nothing."""
     lab = labels.astype(np.int64)
     h = (lab * 2654435761) & 0xFFFFFF
     img = np.stack([(h >> 16) & 255, (h >> 8) & 255, h & 255], axis=-1).astype(np.uint8)
-    img[lab <= 0] = 0
+    img[lab < 0] = 0  # -1: the ray hit nothing (label 0 is geom 0, the ground)
     return img
 
 

@@ -49,6 +49,8 @@ LIGHT_SPEED_M_S = 299792458.0
 REFERENCE_KEYS = ("teflon", "panel")
 """Surfaces whose brightest pixel sets the automatic exposure."""
 AUTO_EXPOSURE_TARGET = 0.8
+AUTO_EXPOSURE_SCENE_PERCENTILE = 99.5
+"""Automatic exposure never lets more than 0.5 % of the frame's pixels pass the target [%]."""
 """Automatic exposure puts the brightest reference pixel at this fraction of full scale."""
 MIN_EXPOSURE_S = 1e-5
 MAX_EXPOSURE_S = 1.0
@@ -139,13 +141,18 @@ class MSCamera:
         return r * k.reshape((-1,) + (1,) * (r.ndim - 1))
 
     def auto_exposure_s(self, rate: NDArray, reference: NDArray[np.bool_]) -> float:
-        """Exposure [s] putting the brightest reference pixel at 80 % of full scale.
+        """Exposure [s] putting the brightest reference pixel at 80 % of full scale, unless
+        the rest of the scene is brighter: then the frame's 99.5th-percentile pixel (its
+        brightest band) sits there instead, so the plant never saturates because a dim,
+        shaded or grazing reference is in view.
 
         ``rate``: (B, N) electron rates [e- s-1]; ``reference``: (N,) pixels of the references
         (all pixels are used when none is in view).
         """
-        sel = reference if np.any(reference) else np.ones(rate.shape[1], dtype=bool)
-        peak = float(np.max(rate[:, sel])) + self.pixel.dark_current_e_s
+        brightest_band = np.max(rate, axis=0)
+        scene_peak = float(np.percentile(brightest_band, AUTO_EXPOSURE_SCENE_PERCENTILE))
+        ref_peak = float(np.max(brightest_band[reference])) if np.any(reference) else 0.0
+        peak = max(ref_peak, scene_peak) + self.pixel.dark_current_e_s
         target_e = (AUTO_EXPOSURE_TARGET * self.pixel.max_dn - self.pixel.black_level_dn) \
             * self.pixel.gain_e_per_dn
         if not peak > 0:

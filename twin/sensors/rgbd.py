@@ -19,8 +19,8 @@ only if that point
 * is visible from the depth camera too (no occluder on the segment; time-of-flight needs its
   own line of sight),
 * is not seen at grazing incidence from the depth camera (> ``grazing_limit_deg``),
-* is not on a depth edge, where the sensor returns mixed ("flying") pixels: a 4-neighbour
-  misses or differs by more than :data:`EDGE_JUMP_REL` of the depth.
+* is not a mixed ("flying") pixel behind a depth edge: a 4-neighbour is nearer by more than
+  :data:`EDGE_JUMP_REL` of the depth (the foreground keeps its outline).
 
 Depth noise σ = ``depth_noise_mm_at_1m``·z² (z in m), seeded per frame. ``labels`` holds the
 geom / organ / leaf ids of each colour pixel (``twin.sensors.labels``).
@@ -94,12 +94,18 @@ def in_depth_footprint(points_depth: NDArray) -> NDArray[np.bool_]:
 
 
 def depth_edges(z_m: NDArray, jump_rel: float = EDGE_JUMP_REL) -> NDArray[np.bool_]:
-    """(H, W) pixels on a depth edge: a 4-neighbour is missing (non-finite) or its depth
-    differs by more than ``jump_rel`` × this pixel's depth."""
+    """(H, W) flying pixels: a 4-neighbour is *nearer* by more than ``jump_rel`` × this
+    pixel's depth.
+
+    Across a depth discontinuity a time-of-flight pixel mixes the near and the far return;
+    the mixed pixel is the one on the far side (its footprint straddles the foreground's
+    silhouette), so the foreground keeps its outline and the background loses a one-pixel
+    rim. Pixels beside a miss (sky) keep their depth: there is no second return to mix.
+    """
     z = np.asarray(z_m, dtype=np.float32)
     finite = np.isfinite(z)
-    zz = np.where(finite, z, np.float32(0.0))
-    tol = np.float32(jump_rel) * zz
+    zz = np.where(finite, z, np.float32(np.inf))
+    tol = np.float32(jump_rel) * np.where(finite, z, np.float32(0.0))
     edge = np.zeros(z.shape, dtype=bool)
     for axis in (0, 1):
         a = [slice(None), slice(None)]
@@ -107,10 +113,9 @@ def depth_edges(z_m: NDArray, jump_rel: float = EDGE_JUMP_REL) -> NDArray[np.boo
         a[axis] = slice(1, None)
         b[axis] = slice(None, -1)
         ta, tb = tuple(a), tuple(b)
-        jump = np.abs(zz[ta] - zz[tb])
-        miss = ~(finite[ta] & finite[tb])
-        edge[ta] |= miss | (jump > tol[ta])  # the pixel after the step sees its neighbour
-        edge[tb] |= miss | (jump > tol[tb])  # and the pixel before it
+        with np.errstate(invalid="ignore"):
+            edge[ta] |= (zz[ta] - zz[tb]) > tol[ta]  # the pixel after the step is farther
+            edge[tb] |= (zz[tb] - zz[ta]) > tol[tb]  # the pixel before the step is farther
     return edge & finite
 
 
