@@ -26,11 +26,11 @@ def acquisition() -> Acquisition:
 def test_pass_through_filter_keeps_the_plant_not_soil_or_props(acquisition: Acquisition
                                                                ) -> None:
     axis = acquisition.pot_axis_base
-    pts = np.array([axis + (0.0, 0.0, 0.10),              # stem
-                    axis + (0.05, 0.05, 0.20),            # a leaf
-                    axis + (0.0, 0.0, SOIL_CLEARANCE_M / 2),   # soil
-                    axis + (ROI_RADIUS_M + 0.01, 0.0, 0.1),     # beside the pot
-                    axis + (0.0, 0.0, 0.9)])              # far above
+    pts = np.array([axis + np.array([0.0, 0.0, 0.10]),              # stem
+                    axis + np.array([0.05, 0.05, 0.20]),            # a leaf
+                    axis + np.array([0.0, 0.0, SOIL_CLEARANCE_M / 2]),   # soil
+                    axis + np.array([ROI_RADIUS_M + 0.01, 0.0, 0.1]),     # beside the pot
+                    axis + np.array([0.0, 0.0, 0.9])])              # far above
     assert acquisition._plant_mask(pts).tolist() == [True, True, False, False, False]
 
 
@@ -45,9 +45,9 @@ def test_known_static_filter_drops_ground_and_the_ugv_not_the_plant(acquisition:
 
 
 def test_self_filter_drops_points_on_the_arm(acquisition: Acquisition) -> None:
-    centres, radii = acquisition.world.collision.arm_spheres(acquisition.backend.arm.q)
+    centres, _ = acquisition.world.collision.arm_spheres(acquisition.backend.arm.q)
     on_arm = centres[len(centres) // 2]
-    far = acquisition.pot_axis_base + (0.0, 0.0, 0.1)
+    far = acquisition.pot_axis_base + np.array([0.0, 0.0, 0.1])
     assert acquisition._on_the_arm(np.array([on_arm, far])).tolist() == [True, False]
 
 
@@ -58,9 +58,9 @@ def test_ms_visibility_rejects_points_hidden_from_the_ms_camera(acquisition: Acq
     dn = np.arange(3 * 20 * 40, dtype=np.uint16).reshape(3, 20, 40) + 100
     frame = SpectralFrame(dn, np.full_like(dn, 40), bands, 1e-3, 10, intr, Pose.identity(), 0.0)
     ms_axis_point = acquisition.ms_T[:3, 3]  # the MS camera's origin in the RGB-D frame
-    near = ms_axis_point + (0.0, 0.0, 0.5)
-    behind = ms_axis_point + (0.0, 0.0, 0.8)   # on the same MS pixel, hidden by `near`
-    outside = ms_axis_point + (0.5, 0.0, 0.5)  # far outside the 16° field of view
+    near = ms_axis_point + np.array([0.0, 0.0, 0.5])
+    behind = ms_axis_point + np.array([0.0, 0.0, 0.8])   # on the same MS pixel, hidden by `near`
+    outside = ms_axis_point + np.array([0.5, 0.0, 0.5])  # far outside the 16° field of view
     pts = np.array([near, behind, outside])
     seen, values = acquisition._ms_visibility(pts, np.ones(3, bool), frame)
     assert seen.tolist() == [True, False, False]

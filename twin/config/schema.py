@@ -131,7 +131,8 @@ class RGBDConfig:
     """Azure Kinect model (colour 1280×720 + NFOV unbinned depth)."""
 
     depth_min_m: float = _f(0.45, "depth working range start [m]: the spec (and the seed) say "
-                            "0.50 m; the rig's recorded frame holds valid depth from 0.451 m", gt=0.0)
+                            "0.50 m; the rig's recorded frame holds valid depth from 0.451 m",
+                            gt=0.0)
     depth_max_m: float = _f(3.86, "depth working range end [m] (seed)", gt=0.0)
     depth_noise_mm_at_1m: float = _f(1.5, "depth noise σ at 1 m [mm], grows with distance²",
                                      min=0.0)
