@@ -11,7 +11,14 @@ import pytest
 from twin.cli import main
 from twin.config import Scenario, from_dict, load_scenario
 from twin.errors import PlanningError
-from twin.pipeline.acquire import ROI_RADIUS_M, SOIL_CLEARANCE_M, Acquisition
+from twin.pipeline.acquire import (
+    EXG_THRESHOLD,
+    ROI_RADIUS_M,
+    SOIL_BAND_M,
+    SOIL_CLEARANCE_M,
+    Acquisition,
+    excess_green,
+)
 from twin.sim.backend import SimBackend
 from twin.types import Band, CameraIntrinsics, Pose, SpectralFrame
 
@@ -32,6 +39,17 @@ def test_pass_through_filter_keeps_the_plant_not_soil_or_props(acquisition: Acqu
                     axis + np.array([ROI_RADIUS_M + 0.01, 0.0, 0.1]),     # beside the pot
                     axis + np.array([0.0, 0.0, 0.9])])              # far above
     assert acquisition._plant_mask(pts).tolist() == [True, True, False, False, False]
+
+
+def test_near_the_soil_only_green_points_are_plant(acquisition: Acquisition) -> None:
+    axis = acquisition.pot_axis_base
+    low = axis + np.array([0.05, 0.0, SOIL_BAND_M / 2])  # a rosette leaf tip on the soil
+    pts = np.array([low, low, axis + np.array([0.0, 0.05, SOIL_BAND_M * 2])])
+    rgb = np.array([[60.0, 110.0, 40.0],    # leaf green
+                    [120.0, 95.0, 70.0],    # soil brown
+                    [120.0, 95.0, 70.0]])   # brown but well above the soil: a stem
+    assert acquisition._plant_mask(pts, rgb).tolist() == [True, False, True]
+    assert excess_green(rgb[:1])[0] > EXG_THRESHOLD > excess_green(rgb[1:2])[0]
 
 
 def test_known_static_filter_drops_ground_and_the_ugv_not_the_plant(acquisition: Acquisition

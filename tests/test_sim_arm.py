@@ -86,3 +86,25 @@ def test_collision_query_true_and_false_cases(scene) -> None:
     folded[2] = 3.1
     assert cq.in_collision(folded)
     assert cq.in_collision(home + np.array([0, 0, 0, 0, 0, 7.0]))  # beyond the joint limit
+
+
+def test_arm_spheres_cover_each_capsule_tightly(scene) -> None:
+    import mujoco
+
+    cq = CollisionQuery(scene)
+    q = np.asarray(scene.scenario.arm.home_rad)
+    centres, radii = cq.arm_spheres(q, spacing_m=0.02)
+    m = scene.model
+    capsule_radii = {round(float(m.geom_size[g][0]), 6) for g in scene.arm_collision_geoms
+                     if m.geom_type[g] == int(mujoco.mjtGeom.mjGEOM_CAPSULE)}
+    # every capsule contributes spheres of exactly its radius, nothing is a bounding sphere
+    assert capsule_radii <= {round(float(r), 6) for r in radii}
+    assert radii.max() < 0.1
+    # the spheres lie on the arm: every sphere centre is within its radius of some geom
+    world = scene.world_T_base.apply(centres)
+    data = mujoco.MjData(m)
+    data.qpos[scene.arm_qpos_adr] = q
+    mujoco.mj_kinematics(m, data)
+    for p in world:
+        d = min(np.linalg.norm(p - data.geom_xpos[g]) for g in scene.arm_collision_geoms)
+        assert d < 0.25

@@ -54,8 +54,12 @@ STEPS = ("fvp", "vvp", "avp")
 ROI_RADIUS_M = 0.22
 """Horizontal radius of the pass-through filter around the pot axis [m]."""
 ROI_HEIGHT_M = 0.60
-SOIL_CLEARANCE_M = 0.006
+SOIL_CLEARANCE_M = 0.0015
 """Points less than this above the soil surface are soil, not plant [m]."""
+SOIL_BAND_M = 0.012
+"""Up to this height above the soil, plant points must also be green [m]."""
+EXG_THRESHOLD = 0.05
+"""Excess-green index 2g - r - b (chromaticities) above which a pixel is vegetation."""
 OCCUPANCY_STRIDE = 4
 """Every n-th depth pixel (in both directions) goes into the occupancy map."""
 MS_DEPTH_TOLERANCE_M = 0.01
@@ -63,6 +67,14 @@ SELF_FILTER_MARGIN_M = 0.03
 KNOWN_GEOMETRY_MARGIN_M = 0.03
 START_ELEVATIONS_DEG = (55.0, 70.0, 40.0, 85.0)
 START_AZIMUTH_OFFSETS_DEG = (0.0, 35.0, -35.0, 70.0, -70.0)
+
+
+def excess_green(rgb: NDArray) -> NDArray[np.float64]:
+    """Excess-green index ExG = 2g - r - b of (N, 3) colours in chromatic coordinates."""
+    c = np.asarray(rgb, dtype=np.float64)
+    total = np.maximum(c.sum(axis=1), 1e-9)
+    r, g, b = (c / total[:, None]).T
+    return 2 * g - r - b
 
 
 @dataclass
@@ -129,11 +141,21 @@ class Acquisition:
         self.ms_T = rgbd_T_ms(np.asarray(self.scene.scenario.sensors.ms.cam_T_ms_translation_m))
 
     # ------------------------------------------------------------------ sensing
-    def _plant_mask(self, base_points: NDArray) -> NDArray[np.bool_]:
-        """The pass-through filter: a cylinder above the soil around the pot axis."""
+    def _plant_mask(self, base_points: NDArray, rgb: NDArray | None = None
+                    ) -> NDArray[np.bool_]:
+        """The pass-through filter: a cylinder above the soil around the pot axis.
+
+        Within :data:`SOIL_BAND_M` of the soil surface, where leaf tips of a rosette lie on
+        the ground, a point is kept only if it is green (excess-green index of its colour
+        above :data:`EXG_THRESHOLD`), the usual colour segmentation of plant from soil.
+        """
         d = base_points - self.pot_axis_base
         radial = np.hypot(d[:, 0], d[:, 1])
-        return (radial < ROI_RADIUS_M) & (d[:, 2] > SOIL_CLEARANCE_M) & (d[:, 2] < ROI_HEIGHT_M)
+        inside = (radial < ROI_RADIUS_M) & (d[:, 2] > SOIL_CLEARANCE_M) & (
+            d[:, 2] < ROI_HEIGHT_M)
+        if rgb is None:
+            return inside & (d[:, 2] > SOIL_BAND_M)
+        return inside & ((d[:, 2] > SOIL_BAND_M) | (excess_green(rgb) > EXG_THRESHOLD))
 
     def _on_the_arm(self, base_points: NDArray) -> NDArray[np.bool_]:
         """Self-filter: points the cameras saw on the arm itself (they are no obstacle)."""
@@ -201,7 +223,7 @@ class Acquisition:
         base_T_tcp = self.backend.arm.tcp_pose().matrix
         base_T_cam = base_T_tcp @ TCP_T_RGBD  # eq. (2)
         base_points = cam_points_to_base(bp.points_m, base_T_tcp, TCP_T_RGBD)
-        plant = self._plant_mask(base_points)
+        plant = self._plant_mask(base_points, bp.attributes["rgb"])
         icp_ok, shift = False, 0.0
         if plant.sum() >= 50 and len(self.fused) >= 200:
             icp = register_icp(bp.points_m[plant], self.fused.points_m, init_T=base_T_cam,

@@ -22,8 +22,9 @@ from twin.outputs import RunDir
 from twin.pipeline.acquire import STEPS, Acquisition, AcquisitionResult, Capture
 from twin.sim.backend import SimBackend
 
-GT_SPACING_M = 0.001
-"""Spacing of the ground-truth 'laser scanner' samples [m] (finer than the 2 mm voxel)."""
+GT_SPACING_M = 0.0005
+"""Spacing of the ground-truth "laser scanner" samples [m]: dense enough that every voxel
+the surface passes through holds samples, also at the 2 mm voxel."""
 
 
 def _parse_views(views: str | None, default: tuple[str, ...]) -> tuple[str, ...]:

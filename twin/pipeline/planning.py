@@ -35,6 +35,8 @@ if TYPE_CHECKING:
 RGBD_T_TCP = np.linalg.inv(TCP_T_RGBD)
 MOTION_CHECK_STEP_RAD = 0.005
 """Joint-space distance between the states the planner checks along a motion [rad]."""
+FALLBACK_ROLLS_DEG = (90.0, -90.0, 180.0)
+"""Rolls about the optical axis tried when the seed's orientation is out of reach [deg]."""
 SIMPLIFY_TIME_S = 0.05
 """Budget of OMPL's path simplifier per leg [s]; it, not RRT, dominated leg times."""
 PLANNER_RANGE_RAD = 1.0
@@ -78,18 +80,38 @@ class ViewpointIK:
         return len(self.configurations) > 0
 
 
-def viewpoint_ik(world: PlanningWorld, base_T_cam: NDArray) -> ViewpointIK:
+def _rolled(base_T_cam: NDArray, roll_deg: float) -> NDArray[np.float64]:
+    """The same view turned about its optical axis (camera z) by ``roll_deg``."""
+    c, s = np.cos(np.radians(roll_deg)), np.sin(np.radians(roll_deg))
+    rz = np.array([[c, -s, 0.0, 0.0], [s, c, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0],
+                   [0.0, 0.0, 0.0, 1.0]])
+    return np.asarray(base_T_cam, dtype=np.float64) @ rz
+
+
+def viewpoint_ik(world: PlanningWorld, base_T_cam: NDArray,
+                 rolls_deg: tuple[float, ...] = FALLBACK_ROLLS_DEG) -> ViewpointIK:
     """All IK solutions placing the RGB-D camera at ``base_T_cam`` (eq. (2) inverted:
-    ``base_T_tcp = base_T_cam @ cam_T_tcp``) that the planner's world deems valid."""
-    base_T_tcp = np.asarray(base_T_cam, dtype=np.float64) @ RGBD_T_TCP
-    sols = ik_all(base_T_tcp, limits=world.scene.joint_limits_rad)
-    if len(sols) == 0:
-        return ViewpointIK(np.asarray(base_T_cam), sols, "out of the arm's reach")
-    ok = np.array([world.is_valid(q) for q in sols], dtype=bool)
-    if not ok.any():
-        return ViewpointIK(np.asarray(base_T_cam), sols[:0],
-                           f"all {len(sols)} IK solutions collide with known geometry")
-    return ViewpointIK(np.asarray(base_T_cam), sols[ok])
+    ``base_T_tcp = base_T_cam @ cam_T_tcp``) that the planner's world deems valid.
+
+    The seed fixes the camera's roll by its hemisphere rule; when no configuration reaches
+    that pose, the same view turned about the optical axis by each of ``rolls_deg`` is tried
+    in turn (it sees the same surfaces; the image is rotated). ``base_T_cam`` of the result
+    is the pose actually used.
+    """
+    reasons = []
+    for roll in (0.0, *rolls_deg):
+        pose = _rolled(base_T_cam, roll)
+        sols = ik_all(pose @ RGBD_T_TCP, limits=world.scene.joint_limits_rad)
+        if len(sols) == 0:
+            reasons.append("out of the arm's reach")
+            continue
+        ok = np.array([world.is_valid(q) for q in sols], dtype=bool)
+        if ok.any():
+            return ViewpointIK(pose, sols[ok])
+        reasons.append(f"all {len(sols)} IK solutions collide with known geometry")
+    why = reasons[0] if len(set(reasons)) == 1 else "; ".join(
+        f"roll {r:+.0f}°: {w}" for r, w in zip((0.0, *rolls_deg), reasons, strict=True))
+    return ViewpointIK(np.asarray(base_T_cam), np.zeros((0, 6)), why)
 
 
 def seed_planner_rng(seed: int) -> None:

@@ -84,13 +84,14 @@ class CollisionQuery:
         centres, radii = [], []
         for g in self.scene.arm_collision_geoms:
             pos, rot, size = d.geom_xpos[g], d.geom_xmat[g].reshape(3, 3), m.geom_size[g]
-            gtype = m.geom_type[g]
-            if gtype in (mj.mjtGeom.mjGEOM_CAPSULE, mj.mjtGeom.mjGEOM_CYLINDER):
+            gtype = int(m.geom_type[g])  # a numpy int never equals a pybind enum member
+            capsule, cylinder = int(mj.mjtGeom.mjGEOM_CAPSULE), int(mj.mjtGeom.mjGEOM_CYLINDER)
+            if gtype in (capsule, cylinder):
                 r, half = size[0], size[1]
                 axis = rot[:, 2]
                 # cylinders: spheres of radius √(r²+(s/2)²) so the flat ends are covered too
-                rad = r if gtype == mj.mjtGeom.mjGEOM_CAPSULE else float(np.hypot(r, spacing_m))
-            elif gtype == mj.mjtGeom.mjGEOM_BOX:
+                rad = r if gtype == capsule else float(np.hypot(r, spacing_m))
+            elif gtype == int(mj.mjtGeom.mjGEOM_BOX):
                 k = int(np.argmax(size[:3]))
                 axis = rot[:, k]
                 half = size[k]
