@@ -32,16 +32,23 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.intp]
 
 #: Directions closer than this to the hemisphere axis (|sin| of the polar angle) count as poles.
 POLE_TOL = 1e-9
+
+#: :meth:`DirectionGrid.cover_groups`: ``(radius, k)`` size classes; a disk of angular radius
+#: up to ``radius`` grid spacings (above the previous class) is resolved from its ``k`` nearest
+#: grid directions, one vectorised query per class (a ball query returns Python lists).
+COVER_KNN_CLASSES: tuple[tuple[float, int], ...] = ((1.0, 6), (1.6, 12), (2.5, 24))
 
 _BASE_X = np.array([1.0, 0.0, 0.0])
 _BASE_Y = np.array([0.0, 1.0, 0.0])
@@ -128,6 +135,37 @@ class DirectionGrid:
         """Solid angle owned by one grid direction, ``4π / n`` [sr]."""
         return 4.0 * np.pi / self.size
 
+    @cached_property
+    def delaunay_neighbours(self) -> IntArray | None:
+        """``(n, k)`` indices of each direction's neighbours in the spherical Delaunay
+        triangulation (the convex hull of the directions), rows padded with the direction's own
+        index; ``None`` when Qhull does not keep every direction as a hull vertex.
+
+        Voronoi cells that share an edge belong to Delaunay neighbours, so a great-circle arc
+        from a direction to its nearest direction outside any set ``S`` of grid directions
+        leaves ``S``'s cells into the cell of an outside neighbour of ``S`` that is at the same
+        distance: the nearest outside direction is always among the outside neighbours of
+        ``S``. Built once per grid (cached).
+        """
+        n = self.size
+        try:
+            hull = ConvexHull(self.directions)
+        except QhullError:
+            return None
+        if hull.vertices.shape[0] != n:
+            return None
+        tri = hull.simplices.astype(np.intp)
+        a = np.concatenate([tri[:, 0], tri[:, 1], tri[:, 2], tri[:, 1], tri[:, 2], tri[:, 0]])
+        b = np.concatenate([tri[:, 1], tri[:, 2], tri[:, 0], tri[:, 0], tri[:, 1], tri[:, 2]])
+        key = np.unique(a * n + b)
+        a, b = key // n, key % n
+        degree = np.bincount(a, minlength=n)
+        start = np.concatenate([[0], np.cumsum(degree)[:-1]])
+        out = np.repeat(np.arange(n, dtype=np.intp)[:, None], int(degree.max()), axis=1)
+        out[a, np.arange(a.shape[0]) - start[a]] = b
+        out.setflags(write=False)
+        return out
+
     def hemisphere(self, axis: ArrayLike) -> BoolArray:
         """Mask of the directions of the closed hemisphere ``u · axis ≥ 0``."""
         a = as_unit_vector(axis, "hemisphere axis")
@@ -137,37 +175,80 @@ class DirectionGrid:
         """Mask of grid directions within ``angular_radii_rad[m]`` of some ``centres[m]``.
 
         ``centres`` are ``(m, 3)`` unit vectors and ``angular_radii_rad`` ``(m,)`` angles [rad]
-        (≥ π covers the sphere). Exact: disks smaller than half the grid's minimum separation
-        can hold at most one grid direction and are resolved by one nearest-neighbour query;
-        larger disks by a ball query. ``m = 0`` gives an all-false mask.
+        (≥ π covers the sphere). Exact (see :meth:`cover_groups`, of which this is the
+        one-group case). ``m = 0`` gives an all-false mask.
+        """
+        radii = np.asarray(angular_radii_rad, dtype=np.float64).reshape(-1)
+        return self.cover_groups(centres, radii, np.zeros(radii.shape[0], dtype=np.intp), 1)[0]
+
+    def cover_groups(self, centres: ArrayLike, angular_radii_rad: ArrayLike,
+                     groups: ArrayLike, n_groups: int) -> BoolArray:
+        """Per group, the mask of grid directions within ``angular_radii_rad[m]`` of some
+        ``centres[m]`` of that group: ``(n_groups, n)``.
+
+        ``centres`` are ``(m, 3)`` unit vectors, ``angular_radii_rad`` ``(m,)`` angles [rad]
+        (≥ π covers the sphere), ``groups`` ``(m,)`` integers in ``[0, n_groups)``. Every
+        disk of every group goes through the same few kd-tree queries (one call per size
+        class, not per group). Exact: a disk smaller than half the grid's minimum separation
+        holds at most one grid direction, its nearest (one nearest-neighbour query); a disk of
+        a size class of :data:`COVER_KNN_CLASSES` by its ``k`` nearest directions unless the
+        farthest of them is inside it too; those and larger disks by a ball query.
         """
         c = np.asarray(centres, dtype=np.float64).reshape(-1, 3)
         radii = np.asarray(angular_radii_rad, dtype=np.float64).reshape(-1)
+        grp = np.asarray(groups)
         if radii.shape[0] != c.shape[0]:
             raise ValueError(
                 f"cover needs one radius per centre, got {c.shape[0]} centres and "
                 f"{radii.shape[0]} radii")
+        if grp.shape != radii.shape or (grp.size and not np.issubdtype(grp.dtype, np.integer)):
+            raise ValueError(f"cover_groups needs one integer group per centre, got "
+                             f"{grp.dtype} {grp.shape} for {c.shape[0]} centres")
+        if isinstance(n_groups, bool) or not isinstance(n_groups, int | np.integer) \
+                or n_groups < 1:
+            raise ValueError(f"n_groups must be an integer >= 1, got {n_groups!r}")
+        if grp.size and (grp.min() < 0 or grp.max() >= n_groups):
+            raise ValueError(f"groups must lie in [0, {n_groups}), got "
+                             f"[{grp.min()}, {grp.max()}]")
         if not (np.all(np.isfinite(c)) and np.all(np.isfinite(radii))):
             raise ValueError("cover needs finite centres and radii")
-        mask = np.zeros(self.size, dtype=bool)
+        n = self.size
+        mask = np.zeros(int(n_groups) * n, dtype=bool)
         keep = radii > 0.0
-        c, radii = c[keep], radii[keep]
-        if c.shape[0] == 0:
-            return mask
-        chords = chord_from_angle(radii)
-        # Tiny slack so a grid direction exactly on a disk's rim counts as inside.
-        chords = chords * (1.0 + 1e-12) + 1e-15
-        bound = float(chord_from_angle(0.5 * self.min_separation_rad))
-        small = chords < bound
-        if np.any(small):
-            dist, idx = self.tree.query(c[small], k=1, distance_upper_bound=bound)
-            hit = dist <= chords[small]
-            mask[idx[hit]] = True
-        if np.any(~small):
-            lists = self.tree.query_ball_point(c[~small], chords[~small])
-            hits = np.fromiter(itertools.chain.from_iterable(lists), dtype=np.intp)
-            mask[hits] = True
-        return mask
+        c, radii, grp = c[keep], radii[keep], grp[keep].astype(np.intp)
+        if c.shape[0] > 0:
+            chords = chord_from_angle(radii)
+            # Tiny slack so a grid direction exactly on a disk's rim counts as inside.
+            chords = chords * (1.0 + 1e-12) + 1e-15
+            bound = float(chord_from_angle(0.5 * self.min_separation_rad))
+            small = chords < bound
+            if np.any(small):
+                dist, idx = self.tree.query(c[small], k=1, distance_upper_bound=bound)
+                hit = dist <= chords[small]
+                mask[grp[small][hit] * n + idx[hit]] = True
+            ball = ~small
+            lower = bound
+            for radius_spacings, k in COVER_KNN_CLASSES:
+                upper = float(chord_from_angle(radius_spacings * self.spacing_rad))
+                cls = np.flatnonzero(ball & (chords >= lower) & (chords <= upper))
+                lower = upper
+                if cls.size == 0:
+                    continue
+                k = min(k, n)
+                dist, idx = self.tree.query(c[cls], k=k,
+                                            distance_upper_bound=upper * (1.0 + 1e-9))
+                inside = dist <= chords[cls][:, None]
+                rows, cols = np.nonzero(inside)
+                mask[grp[cls][rows] * n + idx[rows, cols]] = True
+                # Settled unless the k-th nearest is inside too (then more may be: ball query).
+                ball[cls[~inside[:, -1]]] = False
+            if np.any(ball):
+                lists = self.tree.query_ball_point(c[ball], chords[ball])
+                lengths = np.fromiter(map(len, lists), dtype=np.intp, count=len(lists))
+                hits = np.fromiter(itertools.chain.from_iterable(lists), dtype=np.intp,
+                                   count=int(lengths.sum()))
+                mask[np.repeat(grp[ball], lengths) * n + hits] = True
+        return mask.reshape(int(n_groups), n)
 
 
 def hemisphere_basis(axis: ArrayLike, reference: ArrayLike = _BASE_X) -> FloatArray:

@@ -24,6 +24,7 @@ Public API
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -177,7 +178,7 @@ def convex_hull_polygons(points: ArrayLike, angle_tol_deg: float = 1.0,
 
 
 def exit_polygons(polygons: tuple[HullPolygon, ...] | list[HullPolygon], origin: ArrayLike,
-                  directions: ArrayLike) -> IntArray:
+                  directions: ArrayLike, *, axis: ArrayLike | None = None) -> IntArray:
     """Index of the hull polygon each ray ``origin + t·u`` (``t ≥ 0``) leaves the hull through.
 
     For a convex hull with outward planes ``n_j · x + b_j = 0`` and ``origin`` inside it at
@@ -186,6 +187,12 @@ def exit_polygons(polygons: tuple[HullPolygon, ...] | list[HullPolygon], origin:
     ``n_j · u > 0``; equivalently the largest ``u · (n_j / h_j)`` (the polar dual's vertices),
     one matrix product per chunk of directions. An origin on a face (``h_j ≈ 0``) exits through
     that face (``h_j`` is floored at 1e-12 of the hull size). Exact ties go to the lower index.
+
+    ``axis`` (optional unit 3-vector) promises that every direction lies in the closed
+    hemisphere ``u · axis ≥ 0`` (checked): polygons whose every corner lies behind the origin's
+    plane normal to ``axis`` (by more than 1e-9 of the corner's distance) cannot be left
+    through by such a ray and are not scored, which halves the work for Algorithm 1's
+    hemispheres without changing any answer.
 
     ``directions`` is ``(m, 3)``; returns ``(m,)`` polygon indices.
     Raises ``ValueError`` when ``origin`` lies outside the hull by more than 1e-6 of its size.
@@ -196,17 +203,59 @@ def exit_polygons(polygons: tuple[HullPolygon, ...] | list[HullPolygon], origin:
     if o.shape != (3,) or not np.all(np.isfinite(o)):
         raise ValueError(f"origin must be a finite 3-vector, got {o!r}")
     u = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
-    normals = np.stack([p.normal for p in polygons])
-    offsets = np.array([p.offset for p in polygons])
-    size = max(float(np.ptp(np.concatenate([p.vertices for p in polygons]), axis=0).max()), 1e-12)
+    packed = _packed(tuple(polygons))
+    normals, offsets, size = packed.normals, packed.offsets, packed.size
     signed = normals @ o + offsets
     if float(signed.max()) > 1e-6 * size:
         raise ValueError(
             f"origin {o.tolist()} lies outside the convex hull (by {float(signed.max()):.3g} m)")
     depth = np.maximum(-signed, 1e-12 * size)  # distance inside each plane [m]
     dual = normals / depth[:, None]  # (K, 3)
+    columns = np.arange(len(polygons), dtype=np.intp)
+    if axis is not None:
+        a = np.asarray(axis, dtype=np.float64)
+        if a.shape != (3,) or not np.all(np.isfinite(a)) or abs(float(a @ a) - 1.0) > 1e-9:
+            raise ValueError(f"axis must be a finite unit 3-vector, got {a!r}")
+        if u.shape[0] and float((u @ a).min()) < -1e-12:
+            raise ValueError("exit_polygons: a direction lies outside the hemisphere "
+                             "u · axis >= 0 promised by axis")
+        rel = packed.corners - o
+        ahead = rel @ a >= -1e-9 * np.linalg.norm(rel, axis=1)
+        seen = np.zeros(len(polygons), dtype=bool)
+        seen[packed.corner_owner[ahead]] = True
+        if seen.any():
+            columns = np.flatnonzero(seen)
+            dual = dual[columns]
+    # The (3, K) right factor is a strided view, so numpy runs its own matmul loop instead of
+    # BLAS: with an inner dimension of 3 that loop is faster than one BLAS thread, and it never
+    # wakes OpenBLAS's worker threads, which spin-wait and starve a shared 2-core machine.
+    padded = np.empty((3, 2 * dual.shape[0]))
+    padded[:, ::2] = dual.T
+    dual_t = padded[:, ::2]
     out = np.empty(u.shape[0], dtype=np.intp)
-    chunk = max(1, 2_000_000 // max(1, len(polygons)))
+    chunk = max(1, 2_000_000 // max(1, columns.shape[0]))
     for start in range(0, u.shape[0], chunk):
-        out[start:start + chunk] = np.argmax(u[start:start + chunk] @ dual.T, axis=1)
-    return out
+        out[start:start + chunk] = np.argmax(u[start:start + chunk] @ dual_t, axis=1)
+    return columns[out]
+
+
+@dataclass(frozen=True, eq=False)
+class _PackedPolygons:
+    """The hull polygons as stacked arrays (planes, corners and their owners, hull size)."""
+
+    normals: FloatArray
+    offsets: FloatArray
+    corners: FloatArray
+    corner_owner: IntArray
+    size: float
+
+
+@lru_cache(maxsize=16)
+def _packed(polygons: tuple[HullPolygon, ...]) -> _PackedPolygons:
+    """Stacked arrays of ``polygons``, built once per hull (polygons hash by identity)."""
+    corners = np.concatenate([p.vertices for p in polygons])
+    owner = np.repeat(np.arange(len(polygons), dtype=np.intp),
+                      [p.vertices.shape[0] for p in polygons])
+    size = max(float(np.ptp(corners, axis=0).max()), 1e-12)
+    return _PackedPolygons(np.stack([p.normal for p in polygons]),
+                           np.array([p.offset for p in polygons]), corners, owner, size)

@@ -162,6 +162,56 @@ def _plant_hull(pts: FloatArray, angle_tol_deg: float,
         return convex_hull_polygons(np.concatenate(stacks), angle_tol_deg, distance_tol_m)
 
 
+def _outside_gaps(d: FloatArray, grid: DirectionGrid, members: IntArray) -> FloatArray:
+    """Chord from each direction of the window ``d`` (grid indices ``members``) to the nearest
+    grid direction outside it; ``inf`` when the window is the whole grid.
+
+    Only the outside Delaunay neighbours of the window can be nearest
+    (:attr:`~algorithms.geometry.hemisphere.DirectionGrid.delaunay_neighbours`), so the
+    kd-tree holds that thin ring instead of every outside direction (the same distances, far
+    fewer points to build and search).
+    """
+    outside = np.ones(grid.size, dtype=bool)
+    outside[members] = False
+    if not outside.any():
+        return np.full(d.shape[0], np.inf)
+    neighbours = grid.delaunay_neighbours
+    ring = np.zeros(0, dtype=np.intp)
+    if neighbours is not None:
+        near = neighbours[members].ravel()
+        ring = np.unique(near[outside[near]])
+    if ring.size == 0:  # no triangulation (or no neighbour outside): every outside direction
+        ring = np.flatnonzero(outside)
+    gap, _ = cKDTree(grid.directions[ring]).query(d, k=1)
+    return np.asarray(gap, dtype=np.float64)
+
+
+def _far_lower_bounds(d: FloatArray, n_probe: int = 8) -> tuple[float, FloatArray]:
+    """Lower bounds on the chord from each point of ``d`` to its farthest point in ``d``.
+
+    ``n_probe`` points of ``d`` are picked by farthest-point traversal; the farthest chord of
+    ``x`` is at least its chord to each of them, and at least half their largest pairwise
+    chord (triangle inequality). Returns ``(global bound, per-point bounds)``.
+    """
+    probes = [0]
+    dist = np.linalg.norm(d - d[0], axis=1)
+    per_point = dist.copy()
+    for _ in range(min(n_probe, d.shape[0]) - 1):
+        k = int(np.argmax(dist))
+        probes.append(k)
+        to_k = np.linalg.norm(d - d[k], axis=1)
+        per_point = np.maximum(per_point, to_k)
+        dist = np.minimum(dist, to_k)
+    pairwise = np.linalg.norm(d[probes][:, None, :] - d[probes][None, :, :], axis=2)
+    return 0.5 * float(pairwise.max()), per_point
+
+
+#: Relative and absolute slack [chord] on the lower bounds of the farthest chord: a bound
+#: decides "not done" only when it clears the search radius by far more than rounding.
+_FAR_SLACK_REL = 1e-6
+_FAR_SLACK_ABS = 1e-9
+
+
 def _search_gap(d: FloatArray, spacing_rad: float, increment_rad: float,
                 grid: DirectionGrid | None = None,
                 members: IntArray | None = None) -> tuple[IntArray, float, int]:
@@ -171,9 +221,12 @@ def _search_gap(d: FloatArray, spacing_rad: float, increment_rad: float,
     literally as Algorithm 1 writes it. Fraction mode: ``N_q`` is compared as the fraction of
     the grid directions within ``r`` of ``b_q`` that belong to ``d`` (``members``: the grid
     indices of ``d``). A fraction is 1 exactly when the nearest grid direction outside ``d`` is
-    farther than ``r``, and ``N_q = Q`` exactly when the farthest point of ``d`` is within
-    ``r``; both distances are found once by kd-tree, so only iterations without a full
-    neighbourhood count balls. Returns ``(b, r_last, iterations)``.
+    farther than ``r`` (:func:`_outside_gaps`, once per window), and ``N_q = Q`` exactly when
+    the farthest point of ``d`` is within ``r``. That farthest chord is found by kd-tree (the
+    nearest point of ``d`` to ``-x``) only for the candidates whose cheap lower bound
+    (:func:`_far_lower_bounds`) does not already exceed ``r``, so only iterations without a
+    full neighbourhood count balls and only the last few look for far points. Returns
+    ``(b, r_last, iterations)``.
     """
     q = d.shape[0]
     tree = cKDTree(d)
@@ -183,15 +236,11 @@ def _search_gap(d: FloatArray, spacing_rad: float, increment_rad: float,
     if grid is not None:
         if members is None or members.shape != (q,):
             raise ValueError("fraction mode needs the grid index of every point of d")
-        outside = np.ones(grid.size, dtype=bool)
-        outside[members] = False
-        if outside.any():
-            gap_chord, _ = cKDTree(grid.directions[outside]).query(d, k=1)
-        else:
-            gap_chord = np.full(q, np.inf)
-        # Farthest point of d from x on the unit sphere = nearest point of d to -x.
-        near_opposite, _ = tree.query(-d, k=1)
-        far_chord = np.sqrt(np.clip(4.0 - near_opposite**2, 0.0, None))
+        gap_chord = _outside_gaps(d, grid, members)
+        far_chord = np.full(q, np.nan)  # filled on demand
+        far_global, far_bounds = _far_lower_bounds(d)
+        far_global = far_global * (1.0 - _FAR_SLACK_REL) - _FAR_SLACK_ABS
+        far_bounds = far_bounds * (1.0 - _FAR_SLACK_REL) - _FAR_SLACK_ABS
     for it in range(1, max_iter + 1):
         chord = float(chord_from_angle(r)) * (1 + 1e-12)
         if grid is None:
@@ -199,7 +248,15 @@ def _search_gap(d: FloatArray, spacing_rad: float, increment_rad: float,
             keep = counts == counts.max()
             done = int(counts.max()) == q
         else:
-            done = bool(np.any(far_chord[b] <= chord))
+            done = False
+            if far_global <= chord:
+                maybe = b[far_bounds[b] <= chord]
+                unknown = maybe[np.isnan(far_chord[maybe])]
+                if unknown.size:
+                    # Farthest point of d from x on the unit sphere = nearest point of d to -x.
+                    near_opposite, _ = tree.query(-d[unknown], k=1)
+                    far_chord[unknown] = np.sqrt(np.clip(4.0 - near_opposite**2, 0.0, None))
+                done = bool(np.any(far_chord[maybe] <= chord))
             full = gap_chord[b] > chord
             if full.any():
                 keep = full
@@ -293,35 +350,45 @@ def estimate_avps(plant_points: ArrayLike, parts: Sequence[ArrayLike],
     grid = _grid(float(np.deg2rad(spacing_deg)))
     polygons = _plant_hull(pts, hull_angle_tol_deg, hull_distance_tol_m)
     delta = grid.spacing_rad
-    out: list[AvpEstimate] = []
+    hemis: list[IntArray] = []
+    centres = np.empty((m, 3))
+    disk_centres: list[FloatArray] = []
+    disk_radii: list[FloatArray] = []
+    disk_parts: list[IntArray] = []
     for i in range(m):
         a = axes[i]
         in_part = np.zeros(n, dtype=bool)
         in_part[index_sets[i]] = True
-        centre = pts[in_part].mean(axis=0)
-        hemi = np.flatnonzero(grid.directions @ a >= 0.0)
-        hemi_dirs = grid.directions[hemi]
-
-        rel = pts[~in_part] - centre
+        centres[i] = pts[in_part].mean(axis=0)
+        hemis.append(np.flatnonzero(grid.directions @ a >= 0.0))
+        rel = pts[~in_part] - centres[i]
         dist = np.linalg.norm(rel, axis=1)
         near = dist > r_pt
         rel, dist = rel[near], dist[near]
         w = rel / dist[:, None]
         alpha = np.arcsin(np.clip(r_pt / dist, 0.0, 1.0))
         touches = w @ a >= -np.sin(alpha)
-        blocked = grid.cover(w[touches], alpha[touches])[hemi]
-        free = ~blocked
-
-        exits = exit_polygons(polygons, centre, hemi_dirs)
-        counts = np.bincount(exits[free], minlength=len(polygons))
-        n_free = int(free.sum())
+        disk_centres.append(w[touches])
+        disk_radii.append(alpha[touches])
+        disk_parts.append(np.full(int(touches.sum()), i, dtype=np.intp))
+    # (P − P_i)^i for every part at once: one set of kd-tree queries for all the disks.
+    blocked_all = grid.cover_groups(np.concatenate(disk_centres), np.concatenate(disk_radii),
+                                    np.concatenate(disk_parts), m)
+    del disk_centres, disk_radii, disk_parts
+    out: list[AvpEstimate] = []
+    for i in range(m):
+        a, centre, hemi = axes[i], centres[i], hemis[i]
+        free_dirs = hemi[~blocked_all[i, hemi]]
+        n_free = int(free_dirs.size)
         if n_free == 0:
             out.append(AvpEstimate(ids[i], None, "every direction of the part's hemisphere is "
                                    "blocked by the rest of the plant", -1, int(hemi.size), 0, 0,
                                    0, 0.0, 0))
             continue
+        exits = exit_polygons(polygons, centre, grid.directions[free_dirs], axis=a)
+        counts = np.bincount(exits, minlength=len(polygons))
         j_max = int(np.argmax(counts))
-        in_window = hemi[free & (exits == j_max)]
+        in_window = free_dirs[exits == j_max]
         d = grid.directions[in_window]
         if gap_count == "fraction":
             b, r_last, iters = _search_gap(d, delta, increment_frac * delta, grid, in_window)

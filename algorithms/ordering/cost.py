@@ -36,6 +36,8 @@ Metric = Literal["wrapped", "unwrapped"]
 METRICS: tuple[str, ...] = get_args(Metric)
 TWO_PI = 2.0 * np.pi
 MAX_CANDIDATES = 8
+#: Largest number of gathered block entries :meth:`OrderingProblem.batch_costs` holds at once.
+_DP_CHUNK_ELEMENTS = 2_000_000
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -156,7 +158,8 @@ class OrderingProblem:
     distances from the start (zeros without a start). ``block[u, v, a, b]`` is the distance
     from candidate ``a`` of viewpoint ``u`` to candidate ``b`` of ``v``, padded with ``inf``
     up to ``k_max`` candidates, so that an order is scored by a vectorised min-plus dynamic
-    programme (exact for the configuration choice).
+    programme (exact for the configuration choice). ``block_t`` holds the same numbers laid
+    out ``[a, b, u * N + v]`` for that programme's gathers.
     """
 
     candidates: tuple[FloatArray, ...]
@@ -170,6 +173,7 @@ class OrderingProblem:
     start_dist: FloatArray = field(repr=False)
     block: FloatArray = field(repr=False)
     start_block: FloatArray = field(repr=False)
+    block_t: FloatArray = field(repr=False)
 
     @classmethod
     def build(cls, candidates: Sequence[ArrayLike] | ArrayLike, *,
@@ -215,11 +219,13 @@ class OrderingProblem:
         block = ext[pad_index[:, None, :, None], pad_index[None, :, None, :]]
         start_ext = np.append(start_dist, np.inf)
         start_block = start_ext[pad_index]
-        for arr in (flat, owner, local, pad_index, dist, start_dist, block, start_block):
+        block_t = np.ascontiguousarray(block.reshape(n * n, k_max, k_max).transpose(1, 2, 0))
+        for arr in (flat, owner, local, pad_index, dist, start_dist, block, start_block,
+                    block_t):
             arr.setflags(write=False)
         return cls(candidates=cands, start=s, metric=metric, flat=flat, owner=owner,
                    local=local, pad_index=pad_index, dist=dist, start_dist=start_dist,
-                   block=block, start_block=start_block)
+                   block=block, start_block=start_block, block_t=block_t)
 
     @property
     def n_viewpoints(self) -> int:
@@ -250,7 +256,12 @@ class OrderingProblem:
 
         Min-plus dynamic programming over the candidates, vectorised over the P orders:
         C_1(b) = d(start, b); C_{n+1}(b) = min_a C_n(a) + d(a, b); cost = min_b C_N(b).
-        Orders are not validated here (this is the inner loop of the optimisers).
+        The blocks of every step of every order are gathered in one call into the layout
+        ``[a, b, step, order]``, so each step is one broadcast addition and one minimum over
+        the leading axis, both over contiguous rows of the P orders. The sums and minima are
+        the same floating-point operations in any layout, so the costs are bit-identical to a
+        row-by-row evaluation. Orders are not validated here (this is the inner loop of the
+        optimisers).
         """
         o = np.asarray(orders, dtype=np.intp)
         if o.ndim != 2 or o.shape[1] != self.n_viewpoints:
@@ -258,10 +269,26 @@ class OrderingProblem:
         if self.k_max == 1:
             edges = self.block[o[:, :-1], o[:, 1:], 0, 0].sum(axis=1)
             return self.start_block[o[:, 0], 0] + edges
-        c = self.start_block[o[:, 0]]
-        for n in range(1, o.shape[1]):
-            c = (c[:, :, None] + self.block[o[:, n - 1], o[:, n]]).min(axis=1)
-        return c.min(axis=1)
+        n, k = self.n_viewpoints, self.k_max
+        # Chunks of orders keep the gathered blocks to about 16 MB.
+        chunk = max(1, _DP_CHUNK_ELEMENTS // max(1, k * k * (n - 1)))
+        if o.shape[0] > chunk:
+            return np.concatenate([self.batch_costs(o[i:i + chunk])
+                                   for i in range(0, o.shape[0], chunk)])
+        if o.size and (int(o.min()) < 0 or int(o.max()) >= n):
+            raise ValueError(f"orders must hold viewpoint indices 0..{n - 1}; got values in "
+                             f"[{int(o.min())}, {int(o.max())}]")
+        edge = o[:, 1:].T + n * o[:, :-1].T  # (N-1, P): flat (u, v) index of each step
+        # mode="clip" only skips the bounds check (every index is < N^2, checked above).
+        steps = np.take(self.block_t, edge, axis=2, mode="clip")  # (k, k, N-1, P)
+        c = np.ascontiguousarray(self.start_block[o[:, 0]].T)  # (k, P): C_1(a) per order
+        c_b = c[:, None, :]
+        tmp = np.empty((k, k, o.shape[0]))
+        add, minimum = np.add, np.minimum.reduce
+        for step in np.moveaxis(steps, 2, 0):  # (k, k, P) views, one per step
+            add(c_b, step, out=tmp)
+            minimum(tmp, axis=0, out=c)
+        return c.min(axis=0)
 
     def best_configs(self, order: ArrayLike) -> tuple[IntArray, float]:
         """The optimal candidate per viewpoint for a fixed ``order`` and its cost [rad].

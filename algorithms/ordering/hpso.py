@@ -34,9 +34,11 @@ draws come from one ``numpy.random.Generator``; the same seed gives the same res
 from __future__ import annotations
 
 import time
+from functools import lru_cache
 from typing import Literal, get_args
 
 import numpy as np
+from numpy.typing import NDArray
 
 from algorithms.ordering.baselines import nearest_neighbour
 from algorithms.ordering.cost import FloatArray, IntArray, OrderingProblem, OrderingResult
@@ -52,20 +54,62 @@ def _random_slices(rng: np.random.Generator, p: int, n: int) -> tuple[IntArray, 
     return np.minimum(a, b), np.maximum(a, b)
 
 
+@lru_cache(maxsize=32)
+def _index_helpers(p: int, n: int) -> tuple[IntArray, IntArray, IntArray]:
+    """Read-only ``(positions (n,), row offsets r·n (p, 1), positions tiled (p·n,))``."""
+    pos = np.arange(n, dtype=np.intp)
+    offsets = (np.arange(p, dtype=np.intp) * n)[:, None]
+    tiled = np.tile(pos, p)
+    for arr in (pos, offsets, tiled):
+        arr.setflags(write=False)
+    return pos, offsets, tiled
+
+
+#: Largest N whose slice masks :func:`_slice_masks` tabulates (N^3 bytes: 2 MB at 128).
+_MASK_TABLE_MAX_N = 128
+
+
+@lru_cache(maxsize=8)
+def _slice_table(n: int) -> NDArray[np.bool_]:
+    """Read-only ``(n·n, n)`` table: row ``lo·n + hi`` marks the positions ``lo..hi``."""
+    pos = np.arange(n)
+    lo, hi = np.divmod(np.arange(n * n), n)
+    table = (pos >= lo[:, None]) & (pos <= hi[:, None])
+    table.setflags(write=False)
+    return table
+
+
+def _slice_masks(lo: IntArray, hi: IntArray, n: int) -> NDArray[np.bool_]:
+    """(P, n) masks of the positions ``lo[r]..hi[r]`` (by table lookup for small ``n``)."""
+    if n <= _MASK_TABLE_MAX_N:
+        return _slice_table(n)[lo * n + hi]
+    pos = np.arange(n)
+    return (pos >= lo[:, None]) & (pos <= hi[:, None])
+
+
 def order_crossover(rng: np.random.Generator, parents: IntArray, donors: IntArray) -> IntArray:
     """Vectorised order crossover (OX) of P permutation pairs (P, N) -> children (P, N).
 
     Child p keeps ``donors[p, lo:hi+1]`` in place and fills the other positions, left to right,
     with the viewpoints of ``parents[p]`` not in that slice, in ``parents[p]``'s order.
+    A parent's gene is in the slice exactly when its position in the donor (the donor's
+    inverse permutation) lies in ``[lo, hi]``; a donor broadcast from one order (the global
+    best) is inverted once.
     """
     p, n = parents.shape
     lo, hi = _random_slices(rng, p, n)
-    pos = np.arange(n)[None, :]
-    in_slice = (pos >= lo[:, None]) & (pos <= hi[:, None])
-    rows = np.repeat(np.arange(p), n).reshape(p, n)
-    taken = np.zeros((p, n), dtype=bool)
-    taken[rows[in_slice], donors[in_slice]] = True
-    keep = ~np.take_along_axis(taken, parents, axis=1)
+    pos, offsets, tiled = _index_helpers(p, n)
+    in_slice = _slice_masks(lo, hi, n)
+    if p > 1 and donors.strides[0] == 0:  # one donor order for every row
+        inverse = np.empty(n, dtype=np.intp)
+        inverse[donors[0]] = pos
+        at = inverse[parents]
+    else:
+        inverse = np.empty(p * n, dtype=np.intp)
+        inverse[(donors + offsets).ravel()] = tiled
+        at = inverse[parents + offsets]
+    # Outside [lo, hi] <=> (at - lo) > (hi - lo) as unsigned integers (negatives wrap up).
+    keep = (at - lo[:, None]).view(np.uintp) > (hi - lo).view(np.uintp)[:, None]
     child = np.where(in_slice, donors, 0)
     # Row-major boolean indexing fills each row's free positions with its kept genes in order;
     # both masks have n - (hi - lo + 1) entries per row.
@@ -78,20 +122,22 @@ def mutate(rng: np.random.Generator, orders: IntArray, rate: float,
     """Mutate each row of ``orders`` (P, N) with probability ``rate``.
 
     ``"inversion"`` reverses a random slice (a 2-opt move), ``"swap"`` exchanges two
-    viewpoints, ``"mixed"`` picks one of the two with equal probability per row.
+    viewpoints, ``"mixed"`` picks one of the two with equal probability per row. The random
+    draws are the same for every ``kind`` (slice ends, hit, inversion-or-swap coin).
     """
     p, n = orders.shape
     lo, hi = _random_slices(rng, p, n)
     hit = rng.random(p) < rate
+    coin = rng.random(p) < 0.5
     use_swap = {"inversion": np.zeros(p, dtype=bool), "swap": np.ones(p, dtype=bool),
-                "mixed": rng.random(p) < 0.5}[kind]
-    pos = np.arange(n)[None, :]
-    inside = (pos >= lo[:, None]) & (pos <= hi[:, None])
-    inv = np.where(inside, lo[:, None] + hi[:, None] - pos, pos)
-    swp = np.where(pos == lo[:, None], hi[:, None], np.where(pos == hi[:, None], lo[:, None], pos))
-    idx = np.where(use_swap[:, None], swp, inv)
-    idx = np.where(hit[:, None], idx, pos)
-    return np.take_along_axis(orders, idx, axis=1)
+                "mixed": coin}[kind]
+    pos, offsets, _ = _index_helpers(p, n)
+    idx = np.where(_slice_masks(lo, hi, n), (lo + hi)[:, None] - pos, pos)  # inversions
+    idx[~hit | use_swap] = pos
+    rows = np.flatnonzero(hit & use_swap)
+    idx[rows, lo[rows]] = hi[rows]
+    idx[rows, hi[rows]] = lo[rows]
+    return np.take(np.ascontiguousarray(orders), idx + offsets)
 
 
 def _check(name: str, value: float, lo: float, hi: float, lo_open: bool = False,
@@ -180,21 +226,23 @@ def order_by_hpso(problem: OrderingProblem, *, rng: np.random.Generator | int,
 
     curve: FloatArray = np.empty(iterations + 1)
     curve[0] = fg
+    swarm = np.broadcast_to(gbest, x.shape)  # the global best as every particle's donor
     for it in range(iterations):
         child = order_crossover(gen, x, pbest)
-        child = order_crossover(gen, child, np.broadcast_to(gbest, child.shape))
+        child = order_crossover(gen, child, swarm)
         child = mutate(gen, child, mutation_rate, mutation)
         fc = problem.batch_costs(child)
         delta = fc - fx
         accept = (delta <= 0) | (gen.random(n_particles) < np.exp(-np.maximum(delta, 0) / temp))
-        x[accept] = child[accept]
-        fx[accept] = fc[accept]
+        np.copyto(x, child, where=accept[:, None])
+        np.copyto(fx, fc, where=accept)
         better = fx < fp
-        pbest[better] = x[better]
-        fp[better] = fx[better]
+        np.copyto(pbest, x, where=better[:, None])
+        np.copyto(fp, fx, where=better)
         g = int(np.argmin(fp))
         if fp[g] < fg:
             gbest, fg = pbest[g].copy(), float(fp[g])
+            swarm = np.broadcast_to(gbest, x.shape)
         curve[it + 1] = fg
         temp *= alpha
     return problem.result(gbest, "hpso", fitness_curve=curve,
