@@ -54,12 +54,16 @@ STEPS = ("fvp", "vvp", "avp")
 ROI_RADIUS_M = 0.22
 """Horizontal radius of the pass-through filter around the pot axis [m]."""
 ROI_HEIGHT_M = 0.60
-SOIL_CLEARANCE_M = 0.0015
+SOIL_CLEARANCE_M = 0.0005
 """Points less than this above the soil surface are soil, not plant [m]."""
 SOIL_BAND_M = 0.012
 """Up to this height above the soil, plant points must also be green [m]."""
-EXG_THRESHOLD = 0.05
+EXG_THRESHOLD = 0.12
 """Excess-green index 2g - r - b (chromaticities) above which a pixel is vegetation."""
+ICP_MAX_CORRECTION_DEG = 2.0
+ICP_MAX_SHIFT_M = 0.01
+"""ICP may correct the hand-eye pose (eq. (2)) by at most this much; a larger "correction"
+is a wrong match (a flat leaf sliding on itself) and is refused rather than fused."""
 OCCUPANCY_STRIDE = 4
 """Every n-th depth pixel (in both directions) goes into the occupancy map."""
 MS_DEPTH_TOLERANCE_M = 0.01
@@ -228,7 +232,9 @@ class Acquisition:
         if plant.sum() >= 50 and len(self.fused) >= 200:
             icp = register_icp(bp.points_m[plant], self.fused.points_m, init_T=base_T_cam,
                                max_correspondence_m=self.cfg.icp_max_correspondence_m,
-                               min_fitness=self.cfg.icp_min_fitness, voxel_m=0.004)
+                               min_fitness=self.cfg.icp_min_fitness, voxel_m=0.004,
+                               max_correction_deg=ICP_MAX_CORRECTION_DEG,
+                               max_point_shift_m=ICP_MAX_SHIFT_M)
             if icp.accepted:
                 icp_ok, shift = True, float(icp.max_point_shift_m)
                 base_T_cam = np.asarray(icp.transformation)
