@@ -86,7 +86,7 @@ def _coverage_figure(path: Path, combos: dict[str, tuple[float, float]], title: 
     ax.set_xticks(x, labels, rotation=20)
     ax.set_ylim(0, 1.08)
     ax.set_ylabel("coverage, eq. (5)")
-    ax.set_title(title)
+    ax.set_title(title + "\n(every bar includes the starting view)", fontsize=10)
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
@@ -214,8 +214,9 @@ def _write_recording(run: RunDir, backend: SimBackend, result: AcquisitionResult
                "avp": (230, 180, 40)}
     for r in reports:
         for vp in r.viewpoints:
-            rec.frame(f"world/base/viewpoints/{r.step}/{vp.label or id(vp)}", Pose(vp.pose),
-                      0.03, static=True)
+            name = (vp.label or str(id(vp))).replace(" ", "_").replace("=", "")
+            rec.frame(f"world/base/viewpoints/{r.step}/{name}", Pose(vp.pose), 0.03,
+                      static=True)
         if r.tour:
             for k, leg in enumerate(r.tour.legs):
                 t += leg.execution_time_s
