@@ -280,3 +280,158 @@ def test_bad_input_is_a_clear_error() -> None:
         avps_from_vvps(pts, labels, vertical_viewpoints(pts, np.where(labels == 0, 5, 1)),
                        rng=0)
     assert estimate_avps(pts, [], np.zeros((0, 3)), rng=0) == []
+
+
+def _reference_gap_search(d, spacing, increment, grid, members):
+    """Lines 7-13 in fraction mode as first written: every outside direction in one kd-tree,
+    the farthest point of ``d`` for every point up front."""
+    from scipy.spatial import cKDTree
+
+    from algorithms.geometry.hemisphere import chord_from_angle
+
+    q = d.shape[0]
+    tree = cKDTree(d)
+    b = np.arange(q)
+    r = spacing + increment
+    outside = np.ones(grid.size, dtype=bool)
+    outside[members] = False
+    gap = cKDTree(grid.directions[outside]).query(d, k=1)[0] if outside.any() else \
+        np.full(q, np.inf)
+    far = np.sqrt(np.clip(4.0 - tree.query(-d, k=1)[0] ** 2, 0.0, None))
+    for it in range(1, int(np.ceil(np.pi / spacing)) + 3):
+        chord = float(chord_from_angle(r)) * (1 + 1e-12)
+        done = bool(np.any(far[b] <= chord))
+        full = gap[b] > chord
+        if full.any():
+            keep = full
+        else:
+            counts = np.asarray(tree.query_ball_point(d[b], chord, return_length=True))
+            totals = np.asarray(grid.tree.query_ball_point(d[b], chord, return_length=True))
+            best = int(np.argmax(counts / totals))
+            keep = counts * totals[best] == counts[best] * totals
+        b = b[keep]
+        if done or b.size == 1:
+            return b, r, it
+        r += spacing
+    raise AssertionError("the reference gap search did not stop")
+
+
+def _reference_estimate(pts, parts, axes, refs, seed, spacing_deg):
+    """Algorithm 1 part by part as first written (one cover and one full exit labelling of
+    the hemisphere per part, the reference gap search): the batched estimate must match it
+    field for field."""
+    import itertools
+
+    from algorithms.geometry.hemisphere import chord_from_angle
+    from algorithms.nbv.avp import _plant_hull
+    from algorithms.nbv.viewpoint import viewpoint_on_hemisphere
+
+    rng = np.random.default_rng(seed)
+    grid = DirectionGrid.with_spacing(float(np.deg2rad(spacing_deg)))
+    polygons = _plant_hull(pts, 1.0, None)
+    r_pt = default_point_radius_m(pts)
+    out = []
+    for idx, a, ref in zip(parts, axes, refs, strict=True):
+        in_part = np.zeros(len(pts), dtype=bool)
+        in_part[idx] = True
+        centre = pts[in_part].mean(axis=0)
+        hemi = np.flatnonzero(grid.directions @ a >= 0.0)
+        rel = pts[~in_part] - centre
+        dist = np.linalg.norm(rel, axis=1)
+        rel, dist = rel[dist > r_pt], dist[dist > r_pt]
+        w = rel / dist[:, None]
+        alpha = np.arcsin(np.clip(r_pt / dist, 0.0, 1.0))
+        touches = w @ a >= -np.sin(alpha)
+        chords = chord_from_angle(alpha[touches]) * (1.0 + 1e-12) + 1e-15
+        hits = grid.tree.query_ball_point(w[touches], chords)
+        blocked = np.zeros(grid.size, dtype=bool)
+        blocked[np.fromiter(itertools.chain.from_iterable(hits), dtype=np.intp)] = True
+        free = ~blocked[hemi]
+        exits = exit_polygons(polygons, centre, grid.directions[hemi])
+        if not free.any():
+            out.append((None, -1, int(free.sum())))
+            continue
+        j_max = int(np.argmax(np.bincount(exits[free], minlength=len(polygons))))
+        window = hemi[free & (exits == j_max)]
+        d = grid.directions[window]
+        b, r_last, iters = _reference_gap_search(d, grid.spacing_rad, 0.5 * grid.spacing_rad,
+                                                 grid, window)
+        pick = int(b[rng.integers(b.size)])
+        vp = viewpoint_on_hemisphere(centre, d[pick], kind="avp", axis=a, reference=ref)
+        out.append((vp.pose.tobytes(), j_max, int(free.sum()), int(hemi.size), d.shape[0],
+                    int(b.size), r_last, iters))
+    return out
+
+
+@pytest.mark.parametrize("batch_disks", [None, 1500])
+def test_batched_estimate_equals_the_part_by_part_algorithm(batch_disks, monkeypatch) -> None:
+    import algorithms.nbv.avp as avp
+
+    if batch_disks is not None:  # the cover in many small batches of parts
+        monkeypatch.setattr(avp, "_COVER_BATCH_DISKS", batch_disks)
+    rng = np.random.default_rng(31)
+    leaves, labels = [], []
+    for i in range(9):  # overlapping leaves around a stem: windows, blocked regions, near misses
+        h, az = 0.1 + 0.035 * i, 2.2 * i
+        centre = np.array([0.07 * np.cos(az), 0.07 * np.sin(az), h])
+        leaves.append(_disk(rng, centre, 0.04 + 0.01 * (i % 3), 700, noise=0.002))
+        labels.append(np.full(700, i))
+    stem = np.column_stack([0.003 * rng.standard_normal(500), 0.003 * rng.standard_normal(500),
+                            rng.random(500) * 0.45])
+    pts = np.vstack([*leaves, stem])
+    lab = np.concatenate([*labels, np.full(500, -1)])
+    parts = [np.flatnonzero(lab == i) for i in range(9)]
+    axes = rng.standard_normal((9, 3)) + np.array([0.0, 0.0, 1.5])
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    refs = np.tile([1.0, 0.0, 0.0], (9, 1))
+    for spacing in (2.0, 5.0):
+        got = estimate_avps(pts, parts, axes, rng=3, references=refs, spacing_deg=spacing)
+        want = _reference_estimate(pts, parts, axes, refs, 3, spacing)
+        assert any(e.free_directions < e.hemisphere_directions for e in got)  # some occlusion
+        for e, w in zip(got, want, strict=True):
+            if w[0] is None:
+                assert e.viewpoint is None and e.window == -1
+                continue
+            assert e.viewpoint is not None
+            assert (e.viewpoint.pose.tobytes(), e.window, e.free_directions,
+                    e.hemisphere_directions, e.window_directions, e.candidates,
+                    e.gap_radius_rad, e.iterations) == w
+
+
+def test_outside_gaps_equal_the_kd_tree_of_every_outside_direction() -> None:
+    from scipy.spatial import cKDTree
+
+    from algorithms.nbv.avp import _outside_gaps
+
+    grid = DirectionGrid.with_spacing(np.deg2rad(3.0))
+    rng = np.random.default_rng(12)
+    for _ in range(8):
+        centres = rng.standard_normal((6, 3))
+        centres /= np.linalg.norm(centres, axis=1, keepdims=True)
+        region = (grid.directions @ centres[0] >= 0.0) & ~grid.cover(centres[1:],
+                                                                   rng.uniform(0.05, 0.4, 5))
+        members = np.flatnonzero(region)
+        d = grid.directions[members]
+        want = cKDTree(grid.directions[~region]).query(d, k=1)[0]
+        assert _outside_gaps(d, grid, members).tobytes() == want.tobytes()
+    everything = np.arange(grid.size)
+    assert np.all(np.isinf(_outside_gaps(grid.directions, grid, everything)))
+
+
+def test_gap_search_stops_when_a_neighbourhood_holds_the_whole_window() -> None:
+    """Small caps: the search ends on ``N_max = Q`` (several candidates left), as recounted."""
+    grid = DirectionGrid.with_spacing(np.deg2rad(2.0))
+    rng = np.random.default_rng(13)
+    delta = grid.spacing_rad
+    ended_full = 0
+    for _ in range(40):
+        axis = rng.standard_normal(3)
+        axis /= np.linalg.norm(axis)
+        members = np.flatnonzero(grid.directions @ axis >= np.cos(rng.uniform(0.5, 3.0) * delta))
+        d = grid.directions[members]
+        got = _search_gap(d, delta, 0.5 * delta, grid, members)
+        want = _brute_gap_search(d, grid.directions, delta, 0.5 * delta, True)
+        assert sorted(got[0].tolist()) == sorted(want[0].tolist())
+        assert got[1] == pytest.approx(want[1]) and got[2] == want[2]
+        ended_full += got[0].size > 1
+    assert ended_full >= 5

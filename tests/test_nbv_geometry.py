@@ -139,3 +139,84 @@ def test_hemisphere_frame_and_meridian_radius() -> None:
                                [np.arcsin(0.8), np.pi / 2, 0.0], atol=1e-12)
     with pytest.raises(ValueError, match="non-zero length"):
         hemisphere_basis((0, 0, 0))
+
+
+@pytest.mark.parametrize("classes", [None, ((2.5, 2),)])
+def test_cover_groups_matches_brute_force_in_every_size_class(classes, monkeypatch) -> None:
+    import algorithms.geometry.hemisphere as hemisphere
+
+    if classes is not None:  # k = 2 nearest: most disks overflow to the ball-query fallback
+        monkeypatch.setattr(hemisphere, "COVER_KNN_CLASSES", classes)
+    COVER_KNN_CLASSES = hemisphere.COVER_KNN_CLASSES
+    grid = DirectionGrid.with_spacing(np.deg2rad(4.0))
+    rng = np.random.default_rng(9)
+    # Radii across every branch: below half the minimum separation (nearest-neighbour), each
+    # k-nearest class and its boundary, large ball queries, zero and the whole sphere.
+    edges = [0.5 * grid.min_separation_rad] + [r * grid.spacing_rad for r, _ in COVER_KNN_CLASSES]
+    radii = np.concatenate([rng.uniform(0.0, edges[0], 300),
+                            rng.uniform(edges[0], edges[-1], 400),
+                            np.repeat(edges, 10),
+                            rng.uniform(edges[-1], 0.6, 150), [0.0, np.pi]])
+    m = radii.shape[0]
+    centres = rng.standard_normal((m, 3))
+    centres /= np.linalg.norm(centres, axis=1, keepdims=True)
+    groups = rng.integers(0, 5, m)
+    got = grid.cover_groups(centres, radii, groups, 6)
+    assert got.shape == (6, grid.size)
+    inside = grid.directions @ centres.T >= np.cos(radii)[None, :] - 1e-12
+    for g in range(6):
+        want = np.any(inside[:, groups == g], axis=1)
+        np.testing.assert_array_equal(got[g], want)
+        np.testing.assert_array_equal(got[g], grid.cover(centres[groups == g],
+                                                         radii[groups == g]))
+    assert not got[5].any()  # a group without disks
+    with pytest.raises(ValueError, match="groups must lie in"):
+        grid.cover_groups(centres, radii, groups, 3)
+    with pytest.raises(ValueError, match="one integer group per centre"):
+        grid.cover_groups(centres, radii, groups[:5], 6)
+    with pytest.raises(ValueError, match="n_groups"):
+        grid.cover_groups(centres, radii, groups, 0)
+
+
+def test_delaunay_neighbours_hold_the_nearest_outside_direction() -> None:
+    grid = DirectionGrid.with_spacing(np.deg2rad(5.0))
+    nb = grid.delaunay_neighbours
+    assert nb is not None and nb.shape[0] == grid.size
+    n = grid.size
+    # Symmetric adjacency (padding repeats the direction itself), 5-7 neighbours on a sphere.
+    pairs = {(i, int(j)) for i in range(n) for j in nb[i] if j != i}
+    assert all((j, i) in pairs for i, j in pairs)
+    degree = np.array([len(set(nb[i].tolist()) - {i}) for i in range(n)])
+    assert degree.min() >= 4 and degree.max() <= 8
+    rng = np.random.default_rng(10)
+    for _ in range(6):
+        centres = rng.standard_normal((5, 3))
+        centres /= np.linalg.norm(centres, axis=1, keepdims=True)
+        members = np.flatnonzero(grid.cover(centres, rng.uniform(0.2, 0.9, 5)))
+        outside = np.ones(n, dtype=bool)
+        outside[members] = False
+        ring = np.unique([j for i in members for j in nb[i] if outside[j]])
+        d = grid.directions[members]
+        brute = np.linalg.norm(d[:, None, :] - grid.directions[outside][None, :, :],
+                               axis=2).min(axis=1)
+        via_ring = np.linalg.norm(d[:, None, :] - grid.directions[ring][None, :, :],
+                                  axis=2).min(axis=1)
+        np.testing.assert_array_equal(via_ring, brute)
+
+
+def test_exit_polygons_axis_skips_only_polygons_behind() -> None:
+    rng = np.random.default_rng(11)
+    pts = rng.standard_normal((400, 3)) * [0.3, 0.2, 0.15]
+    polys = convex_hull_polygons(pts)
+    grid = DirectionGrid.with_spacing(np.deg2rad(2.0))
+    for _ in range(5):
+        o = pts[rng.choice(400, 20, replace=False)].mean(axis=0)
+        axis = rng.standard_normal(3)
+        axis /= np.linalg.norm(axis)
+        dirs = grid.directions[grid.directions @ axis >= 0.0]
+        np.testing.assert_array_equal(exit_polygons(polys, o, dirs, axis=axis),
+                                      exit_polygons(polys, o, dirs))
+    with pytest.raises(ValueError, match="outside the hemisphere"):
+        exit_polygons(polys, pts.mean(axis=0), [[0.0, 0.0, -1.0]], axis=[0.0, 0.0, 1.0])
+    with pytest.raises(ValueError, match="unit 3-vector"):
+        exit_polygons(polys, pts.mean(axis=0), [[0.0, 0.0, 1.0]], axis=[0.0, 0.0, 2.0])

@@ -119,3 +119,34 @@ def test_build_rejects_bad_input() -> None:
         prob.check_order(np.array([0.0, 1.0]))
     with pytest.raises(ValueError, match="outside its viewpoint's candidates"):
         prob.assignment_cost(np.array([0, 1]), np.array([0, 2]))
+
+
+def _sequential_dp(prob: OrderingProblem, order: np.ndarray) -> float:
+    """Eq. (1) with the best configurations, one order, one step at a time in plain Python:
+    C_1(b) = d(start, b); C_{n+1}(b) = min_a C_n(a) + d(a, b) over the real candidates."""
+    cands = [prob.pad_index[v, :prob.candidates[v].shape[0]] for v in order]
+    c = [float(prob.start_dist[f]) for f in cands[0]]
+    for prev, cur in itertools.pairwise(cands):
+        c = [min(c[i] + float(prob.dist[a, b]) for i, a in enumerate(prev)) for b in cur]
+    return min(c)
+
+
+@pytest.mark.parametrize(("k_max", "start", "metric"),
+                         [(2, True, "wrapped"), (5, False, "unwrapped"), (8, True, "unwrapped")])
+def test_batch_costs_are_bitwise_the_sequential_programme(k_max: int, start: bool, metric: str,
+                                                          monkeypatch) -> None:
+    import algorithms.ordering.cost as cost
+
+    rng = np.random.default_rng(k_max)
+    prob = _random_problem(rng, 23, k_max, start=start, metric=metric)
+    orders = np.array([rng.permutation(23) for _ in range(40)])
+    want = np.array([_sequential_dp(prob, o) for o in orders])
+    assert prob.batch_costs(orders).tobytes() == want.tobytes()
+    # Many orders are evaluated in chunks: same numbers.
+    monkeypatch.setattr(cost, "_DP_CHUNK_ELEMENTS", 500)
+    assert prob.batch_costs(orders).tobytes() == want.tobytes()
+    assert prob.best_configs(orders[3])[1] == want[3]
+    with pytest.raises(ValueError, match=r"viewpoint indices 0\.\.22"):
+        prob.batch_costs(np.where(orders == 0, 23, orders))
+    with pytest.raises(ValueError, match="viewpoint indices"):
+        prob.batch_costs(-orders)

@@ -158,3 +158,98 @@ def test_hpso_tiny_and_bad_parameters() -> None:
                         ({"t0": -1.0}, "t0"), ({"t_final_ratio": 0.0}, "t_final_ratio")]:
         with pytest.raises(ValueError, match=msg):
             order_by_hpso(prob, rng=0, **kwargs)  # type: ignore[arg-type]
+
+
+def _reference_crossover(rng, parents, donors):
+    """Order crossover as first written (a taken-gene mask per row)."""
+    p, n = parents.shape
+    a, b = rng.integers(0, n, size=p), rng.integers(0, n, size=p)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    pos = np.arange(n)[None, :]
+    in_slice = (pos >= lo[:, None]) & (pos <= hi[:, None])
+    rows = np.repeat(np.arange(p), n).reshape(p, n)
+    taken = np.zeros((p, n), dtype=bool)
+    taken[rows[in_slice], donors[in_slice]] = True
+    keep = ~np.take_along_axis(taken, parents, axis=1)
+    child = np.where(in_slice, donors, 0)
+    child[~in_slice] = parents[keep]
+    return child
+
+
+def _reference_mutate(rng, orders, rate, kind):
+    p, n = orders.shape
+    a, b = rng.integers(0, n, size=p), rng.integers(0, n, size=p)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    hit = rng.random(p) < rate
+    use_swap = {"inversion": np.zeros(p, dtype=bool), "swap": np.ones(p, dtype=bool),
+                "mixed": rng.random(p) < 0.5}[kind]
+    pos = np.arange(n)[None, :]
+    inside = (pos >= lo[:, None]) & (pos <= hi[:, None])
+    inv = np.where(inside, lo[:, None] + hi[:, None] - pos, pos)
+    swp = np.where(pos == lo[:, None], hi[:, None], np.where(pos == hi[:, None], lo[:, None], pos))
+    idx = np.where(hit[:, None], np.where(use_swap[:, None], swp, inv), pos)
+    return np.take_along_axis(orders, idx, axis=1)
+
+
+@pytest.mark.parametrize(("p", "n"), [(1, 1), (7, 2), (48, 79), (5, 200)])
+def test_genetic_operators_match_their_definition(p: int, n: int) -> None:
+    """Same children and the same random stream as the mask-based definitions, for a swarm,
+    a broadcast global best and N above the slice-mask table."""
+    rng = np.random.default_rng(n)
+    a = np.array([rng.permutation(n) for _ in range(p)], dtype=np.intp)
+    b = np.array([rng.permutation(n) for _ in range(p)], dtype=np.intp)
+    best = np.broadcast_to(b[0], a.shape)
+    for donors in (b, best):
+        r1, r2 = np.random.default_rng(1), np.random.default_rng(1)
+        for _ in range(5):
+            assert np.array_equal(order_crossover(r1, a, donors),
+                                  _reference_crossover(r2, a, donors))
+        assert r1.random() == r2.random()
+    for kind in ("inversion", "swap", "mixed"):
+        for rate in (0.0, 0.6, 1.0):
+            r1, r2 = np.random.default_rng(2), np.random.default_rng(2)
+            assert np.array_equal(mutate(r1, a, rate, kind),  # type: ignore[arg-type]
+                                  _reference_mutate(r2, a, rate, kind))
+            assert r1.random() == r2.random()
+
+
+def test_hpso_equals_its_reference_loop_bit_for_bit() -> None:
+    """The swarm loop as first written, on the reference operators and one-order-at-a-time
+    costs: same fitness curve bytes, order and configurations."""
+    prob = _random_problem(21, 18, 6, start=True, metric="unwrapped")
+    iterations, particles = 120, 16
+    res = order_by_hpso(prob, rng=9, iterations=iterations, n_particles=particles)
+
+    def costs(orders):
+        return np.array([prob.best_configs(o)[1] for o in orders])
+
+    gen = np.random.default_rng(9)
+    n = prob.n_viewpoints
+    x = np.argsort(gen.random((particles, n)), axis=1).astype(np.intp)
+    x[0] = nearest_neighbour(prob).order
+    fx = costs(x)
+    pbest, fp = x.copy(), fx.copy()
+    g = int(np.argmin(fp))
+    gbest, fg = pbest[g].copy(), float(fp[g])
+    rise = costs(_reference_mutate(gen, x, 1.0, "mixed")) - fx
+    temp = float(rise[rise > 0].mean())
+    alpha = 1e-3 ** (1.0 / iterations)
+    curve = [fg]
+    for _ in range(iterations):
+        child = _reference_crossover(gen, x, pbest)
+        child = _reference_crossover(gen, child, np.broadcast_to(gbest, child.shape))
+        child = _reference_mutate(gen, child, 0.9, "mixed")
+        fc = costs(child)
+        delta = fc - fx
+        accept = (delta <= 0) | (gen.random(particles) < np.exp(-np.maximum(delta, 0) / temp))
+        x[accept], fx[accept] = child[accept], fc[accept]
+        better = fx < fp
+        pbest[better], fp[better] = x[better], fx[better]
+        g = int(np.argmin(fp))
+        if fp[g] < fg:
+            gbest, fg = pbest[g].copy(), float(fp[g])
+        curve.append(fg)
+        temp *= alpha
+    assert res.fitness_curve.tobytes() == np.array(curve).tobytes()
+    assert res.order.tolist() == gbest.tolist()
+    assert res.cost == fg

@@ -15,8 +15,10 @@ Public API
     ``(n, 3)`` unit directions on an equal-area spiral (deterministic).
 ``DirectionGrid.with_spacing(spacing_rad)``
     The grid whose mean spacing ``sqrt(4π / n)`` is ``spacing_rad`` [rad]; methods
-    ``hemisphere(axis)`` (mask of ``u · axis ≥ 0``) and ``cover(centres, angular_radii_rad)``
-    (mask of directions inside any of the angular disks).
+    ``hemisphere(axis)`` (mask of ``u · axis ≥ 0``), ``cover(centres, angular_radii_rad)``
+    (mask of directions inside any of the angular disks), ``cover_groups(centres,
+    angular_radii_rad, groups, n_groups)`` (one such mask per group, all disks in one batch)
+    and the cached ``delaunay_neighbours`` (``(n, k)`` spherical Delaunay adjacency).
 ``hemisphere_basis(axis, reference)``
     Right-handed frame ``[e_lon0, e_lon90, axis]`` of a hemisphere: longitude 0 lies along the
     part of ``reference`` perpendicular to ``axis``.

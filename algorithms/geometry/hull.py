@@ -15,10 +15,11 @@ Public API
 ``convex_hull_polygons(points, angle_tol_deg=1.0, distance_tol_m=None)``
     The hull's faces as polygons, largest first. ``ValueError`` for fewer than 4 points or a
     flat/collinear cloud.
-``exit_polygons(polygons, origin, directions)``
+``exit_polygons(polygons, origin, directions, *, axis=None)``
     For rays from ``origin`` (inside the hull) along unit ``directions`` ``(m, 3)``: the index
     of the polygon each ray leaves the hull through (the projection ``T_j^i`` of Algorithm 1
-    line 4, as a labelling of directions).
+    line 4, as a labelling of directions); ``axis`` promises ``u · axis ≥ 0`` and skips the
+    polygons behind it.
 """
 
 from __future__ import annotations
@@ -216,11 +217,13 @@ def exit_polygons(polygons: tuple[HullPolygon, ...] | list[HullPolygon], origin:
         a = np.asarray(axis, dtype=np.float64)
         if a.shape != (3,) or not np.all(np.isfinite(a)) or abs(float(a @ a) - 1.0) > 1e-9:
             raise ValueError(f"axis must be a finite unit 3-vector, got {a!r}")
-        if u.shape[0] and float((u @ a).min()) < -1e-12:
+        # Both tests have slack far above rounding, so they are evaluated without BLAS (whose
+        # worker threads would be woken for these long thin products).
+        if u.shape[0] and float(np.einsum("ij,j->i", u, a).min()) < -1e-12:
             raise ValueError("exit_polygons: a direction lies outside the hemisphere "
                              "u · axis >= 0 promised by axis")
         rel = packed.corners - o
-        ahead = rel @ a >= -1e-9 * np.linalg.norm(rel, axis=1)
+        ahead = np.einsum("ij,j->i", rel, a) >= -1e-9 * np.linalg.norm(rel, axis=1)
         seen = np.zeros(len(polygons), dtype=bool)
         seen[packed.corner_owner[ahead]] = True
         if seen.any():

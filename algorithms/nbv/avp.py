@@ -42,6 +42,17 @@ How it is computed here (vectorised; the seed's C++ took 1.2-2.0 s per plant, Ta
 * The camera is placed at the sight distance along ``v_i`` and looks at the part's centre,
   oriented by the seed's rule (:mod:`algorithms.nbv.viewpoint`) on ``H_i``.
 
+Per-part cost (a 20 000-point tomato splits into ~40 parts) is kept down without changing a
+single decision: the grid, the hull polygons and their stacked planes are built once per call
+(or cached); the occluder disks of *all* parts go through one batched cover
+(:meth:`~algorithms.geometry.hemisphere.DirectionGrid.cover_groups`); exit polygons are
+scored only for the free directions and only against the polygons ahead of the hemisphere's
+base plane; in lines 7-13 the distance to the nearest direction outside ``D_max`` is searched
+among the thin ring of outside Delaunay neighbours of ``D_max`` only
+(:attr:`~algorithms.geometry.hemisphere.DirectionGrid.delaunay_neighbours`), and the
+farthest point of ``D_max`` (the ``N_max = Q`` test) is looked up only for the candidates
+whose cheap triangle-inequality bound does not already rule it out.
+
 Degenerate input: an empty plant cloud, an empty or out-of-range part, or a zero main direction
 is a ``ValueError``; a flat or collinear plant cloud gets a thin slab hull (thickened by 1e-3 of
 its size); a part whose whole hemisphere is blocked is *skipped* (``AvpEstimate.skipped``
@@ -91,6 +102,8 @@ GapCount = Literal["fraction", "raw"]
 
 #: Default direction-grid spacing δ [deg] (≈ 10.3k directions on the sphere).
 DEFAULT_SPACING_DEG = 2.0
+#: Occluder disks gathered before one batched cover query (about 100 MB of arrays at most).
+_COVER_BATCH_DISKS = 2_000_000
 
 
 @dataclass(frozen=True)
@@ -186,24 +199,22 @@ def _outside_gaps(d: FloatArray, grid: DirectionGrid, members: IntArray) -> Floa
     return np.asarray(gap, dtype=np.float64)
 
 
-def _far_lower_bounds(d: FloatArray, n_probe: int = 8) -> tuple[float, FloatArray]:
-    """Lower bounds on the chord from each point of ``d`` to its farthest point in ``d``.
+def _far_probes(d: FloatArray, n_probe: int = 6) -> tuple[float, FloatArray]:
+    """Probes for lower bounds on the chord from a point of ``d`` to its farthest point in ``d``.
 
-    ``n_probe`` points of ``d`` are picked by farthest-point traversal; the farthest chord of
-    ``x`` is at least its chord to each of them, and at least half their largest pairwise
-    chord (triangle inequality). Returns ``(global bound, per-point bounds)``.
+    ``n_probe`` points of ``d`` are picked by farthest-point traversal. The farthest chord of
+    any ``x`` in ``d`` is at least its chord to each probe, and at least half the largest
+    chord between two probes (triangle inequality). Returns ``(that half chord, probes)``.
     """
     probes = [0]
     dist = np.linalg.norm(d - d[0], axis=1)
-    per_point = dist.copy()
     for _ in range(min(n_probe, d.shape[0]) - 1):
         k = int(np.argmax(dist))
         probes.append(k)
-        to_k = np.linalg.norm(d - d[k], axis=1)
-        per_point = np.maximum(per_point, to_k)
-        dist = np.minimum(dist, to_k)
-    pairwise = np.linalg.norm(d[probes][:, None, :] - d[probes][None, :, :], axis=2)
-    return 0.5 * float(pairwise.max()), per_point
+        dist = np.minimum(dist, np.linalg.norm(d - d[k], axis=1))
+    pts = d[probes]
+    pairwise = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
+    return 0.5 * float(pairwise.max()), pts
 
 
 #: Relative and absolute slack [chord] on the lower bounds of the farthest chord: a bound
@@ -224,7 +235,7 @@ def _search_gap(d: FloatArray, spacing_rad: float, increment_rad: float,
     farther than ``r`` (:func:`_outside_gaps`, once per window), and ``N_q = Q`` exactly when
     the farthest point of ``d`` is within ``r``. That farthest chord is found by kd-tree (the
     nearest point of ``d`` to ``-x``) only for the candidates whose cheap lower bound
-    (:func:`_far_lower_bounds`) does not already exceed ``r``, so only iterations without a
+    (:func:`_far_probes`) does not already exceed ``r``, so only iterations without a
     full neighbourhood count balls and only the last few look for far points. Returns
     ``(b, r_last, iterations)``.
     """
@@ -238,9 +249,8 @@ def _search_gap(d: FloatArray, spacing_rad: float, increment_rad: float,
             raise ValueError("fraction mode needs the grid index of every point of d")
         gap_chord = _outside_gaps(d, grid, members)
         far_chord = np.full(q, np.nan)  # filled on demand
-        far_global, far_bounds = _far_lower_bounds(d)
+        far_global, probes = _far_probes(d)
         far_global = far_global * (1.0 - _FAR_SLACK_REL) - _FAR_SLACK_ABS
-        far_bounds = far_bounds * (1.0 - _FAR_SLACK_REL) - _FAR_SLACK_ABS
     for it in range(1, max_iter + 1):
         chord = float(chord_from_angle(r)) * (1 + 1e-12)
         if grid is None:
@@ -250,7 +260,8 @@ def _search_gap(d: FloatArray, spacing_rad: float, increment_rad: float,
         else:
             done = False
             if far_global <= chord:
-                maybe = b[far_bounds[b] <= chord]
+                bound = np.linalg.norm(d[b][:, None, :] - probes[None, :, :], axis=2).max(axis=1)
+                maybe = b[bound * (1.0 - _FAR_SLACK_REL) - _FAR_SLACK_ABS <= chord]
                 unknown = maybe[np.isnan(far_chord[maybe])]
                 if unknown.size:
                     # Farthest point of d from x on the unit sphere = nearest point of d to -x.
@@ -352,29 +363,36 @@ def estimate_avps(plant_points: ArrayLike, parts: Sequence[ArrayLike],
     delta = grid.spacing_rad
     hemis: list[IntArray] = []
     centres = np.empty((m, 3))
-    disk_centres: list[FloatArray] = []
-    disk_radii: list[FloatArray] = []
-    disk_parts: list[IntArray] = []
+    blocked_all = np.zeros((m, grid.size), dtype=bool)
+    # (P − P_i)^i of many parts in one batch of kd-tree queries; a batch holds at most about
+    # _COVER_BATCH_DISKS occluder disks, so memory stays bounded for large clouds.
+    batch: list[tuple[int, FloatArray, FloatArray]] = []
+    batch_disks = 0
     for i in range(m):
         a = axes[i]
         in_part = np.zeros(n, dtype=bool)
         in_part[index_sets[i]] = True
-        centres[i] = pts[in_part].mean(axis=0)
+        centres[i] = np.compress(in_part, pts, axis=0).mean(axis=0)
         hemis.append(np.flatnonzero(grid.directions @ a >= 0.0))
-        rel = pts[~in_part] - centres[i]
-        dist = np.linalg.norm(rel, axis=1)
+        # np.compress gathers rows several times faster than boolean indexing, and the
+        # column-wise norm is the same sum, (x² + y²) + z², as np.linalg.norm's row reduction.
+        rel = np.compress(~in_part, pts, axis=0) - centres[i]
+        dist = np.sqrt((rel[:, 0] * rel[:, 0] + rel[:, 1] * rel[:, 1]) + rel[:, 2] * rel[:, 2])
         near = dist > r_pt
-        rel, dist = rel[near], dist[near]
+        rel, dist = np.compress(near, rel, axis=0), dist[near]
         w = rel / dist[:, None]
         alpha = np.arcsin(np.clip(r_pt / dist, 0.0, 1.0))
         touches = w @ a >= -np.sin(alpha)
-        disk_centres.append(w[touches])
-        disk_radii.append(alpha[touches])
-        disk_parts.append(np.full(int(touches.sum()), i, dtype=np.intp))
-    # (P − P_i)^i for every part at once: one set of kd-tree queries for all the disks.
-    blocked_all = grid.cover_groups(np.concatenate(disk_centres), np.concatenate(disk_radii),
-                                    np.concatenate(disk_parts), m)
-    del disk_centres, disk_radii, disk_parts
+        batch.append((i, np.compress(touches, w, axis=0), alpha[touches]))
+        batch_disks += batch[-1][2].shape[0]
+        if batch_disks >= _COVER_BATCH_DISKS or i == m - 1:
+            rows = [j for j, _, _ in batch]
+            blocked_all[rows] = grid.cover_groups(
+                np.concatenate([c for _, c, _ in batch]),
+                np.concatenate([r for _, _, r in batch]),
+                np.repeat(np.arange(len(batch)), [r.shape[0] for _, _, r in batch]),
+                len(batch))
+            batch, batch_disks = [], 0
     out: list[AvpEstimate] = []
     for i in range(m):
         a, centre, hemi = axes[i], centres[i], hemis[i]
