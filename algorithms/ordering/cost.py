@@ -286,8 +286,9 @@ class OrderingProblem:
         tmp = np.empty((k, k, o.shape[0]))
         add, minimum = np.add, np.minimum.reduce
         for step in np.moveaxis(steps, 2, 0):  # (k, k, P) views, one per step
-            add(c_b, step, out=tmp)
-            minimum(tmp, axis=0, out=c)
+            # Positional out arguments: keyword parsing costs as much as these small sums.
+            add(c_b, step, tmp)
+            minimum(tmp, 0, None, c)
         return c.min(axis=0)
 
     def best_configs(self, order: ArrayLike) -> tuple[IntArray, float]:
