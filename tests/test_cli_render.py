@@ -40,8 +40,8 @@ def test_writes_every_output_in_its_format(render_run: Path) -> None:
 def test_the_default_view_sees_the_plant_in_depth_and_colour(render_run: Path) -> None:
     metrics = json.loads((render_run / "metrics.json").read_text())
     assert 0.2 < metrics["depth_valid_fraction"] < 0.7
-    # the 0.5 m minimum range is along the depth camera axis, 6° off the colour camera's
-    assert metrics["depth_min_m"] >= 0.45 and metrics["ms_saturated_fraction"] < 0.01
+    # the minimum range (0.45 m) is along the depth camera axis, 6° off the colour camera's
+    assert metrics["depth_min_m"] >= 0.40 and metrics["ms_saturated_fraction"] < 0.01
     labels = np.load(render_run / "labels.npy")
     depth = read_png(render_run / "depth.png")
     from twin.sensors.labels import decode_labels

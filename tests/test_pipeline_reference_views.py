@@ -17,7 +17,7 @@ from algorithms.motion import PlanningFailure, seed_ompl, set_ompl_log_level
 from twin.config import load_scenario
 from twin.errors import PlanningError
 from twin.outputs import read_png
-from twin.pipeline.planning import RGBD_T_TCP, PlanningWorld, ViewpointIK
+from twin.pipeline.planning import FALLBACK_ROLLS_DEG, RGBD_T_TCP, PlanningWorld, ViewpointIK
 from twin.pipeline.reference_views import (
     CONNECT_QUICK_S,
     REFERENCE_ELEVATIONS_DEG,
@@ -145,15 +145,18 @@ def test_reachable_views_have_ik_that_reproduces_the_camera_pose(scene, views, s
         assert 1 <= len(q_all) <= 8
         for q in q_all:
             assert np.all(q >= lim[:, 0]) and np.all(q <= lim[:, 1])
-            np.testing.assert_allclose(fk(q) @ TCP_T_RGBD, view.viewpoint.pose, atol=1e-9)
+            used = view.ik.base_T_cam  # the seed's pose, or it turned about the optical axis
+            np.testing.assert_allclose(fk(q) @ TCP_T_RGBD, used, atol=1e-9)
+            np.testing.assert_allclose(used[:3, 2:], view.viewpoint.pose[:3, 2:], atol=1e-9)
             assert world.is_valid(q)
     for view in unreachable:
         assert len(view.configurations) == 0 and view.reason
-        raw = ik_all(view.viewpoint.pose @ RGBD_T_TCP, limits=lim)
-        if "reach" in view.reason:
-            assert len(raw) == 0
-        else:
-            assert len(raw) > 0 and not any(world.is_valid(q) for q in raw)
+        for roll in (0.0, *FALLBACK_ROLLS_DEG):  # no roll of the view is reachable either
+            c, s = np.cos(np.radians(roll)), np.sin(np.radians(roll))
+            turned = view.viewpoint.pose @ np.array([[c, -s, 0, 0], [s, c, 0, 0],
+                                                     [0, 0, 1, 0], [0, 0, 0, 1.0]])
+            raw = ik_all(turned @ RGBD_T_TCP, limits=lim)
+            assert not any(world.is_valid(q) for q in raw)
 
 
 def test_hpso_is_exact_on_a_seeded_subset_and_beats_unsorted(scene, cfg, split) -> None:

@@ -108,3 +108,22 @@ def test_arm_spheres_cover_each_capsule_tightly(scene) -> None:
     for p in world:
         d = min(np.linalg.norm(p - data.geom_xpos[g]) for g in scene.arm_collision_geoms)
         assert d < 0.25
+
+
+def test_the_referee_allows_the_planning_margin_but_not_more(scene) -> None:
+    """A contact inside the arm's inflation margin is no real collision; a deeper one is."""
+    cq = CollisionQuery(scene)
+    margin = scene.scenario.arm.collision_margin_m
+    home = np.asarray(scene.scenario.arm.home_rad)
+    # lower the shoulder step by step until the planner's (inflated) geometry first touches
+    q = home.copy()
+    for lift in np.linspace(home[1], home[1] + 1.2, 1200):
+        q[1] = lift
+        if cq.in_collision(q):
+            break
+    contacts = cq.contacts(q)
+    assert contacts and min(d for _, _, d in contacts) > -margin
+    assert not cq.in_collision(q, allowance_m=margin)
+    deeper = q.copy()
+    deeper[1] += 0.2
+    assert cq.in_collision(deeper, allowance_m=margin)

@@ -111,7 +111,9 @@ class SimArm:
         clipped = requested > limit
         speed = min(requested, limit)
         traj = time_parametrize(waypoints, speed)
-        hits = self.collision.path_collisions(traj.waypoints, include_plant=True)
+        hits = self.collision.path_collisions(
+            traj.waypoints, include_plant=True,
+            allowance_m=self.scene.scenario.arm.collision_margin_m)
         self.collisions_total += hits
         self._set_q(traj.waypoints[-1])
         self.clock.advance(traj.duration_s)

@@ -53,8 +53,15 @@ class CollisionQuery:
                         float(c.dist)))
         return out
 
-    def in_collision(self, q: NDArray, include_plant: bool = False) -> bool:
-        """True if ``q`` is outside the joint limits or any penetrating contact exists."""
+    def in_collision(self, q: NDArray, include_plant: bool = False,
+                     allowance_m: float = 0.0) -> bool:
+        """True if ``q`` is outside the joint limits or a contact penetrates deeper than
+        ``allowance_m`` [m].
+
+        The arm's collision geoms are inflated by ``arm.collision_margin_m``: the planner
+        asks with no allowance (it keeps that margin free); the referee that counts real
+        collisions allows the margin, since only a penetration beyond it touches the arm.
+        """
         qa = np.asarray(q, dtype=np.float64)
         if np.any(qa < self.limits[:, 0]) or np.any(qa > self.limits[:, 1]):
             return True
@@ -62,7 +69,7 @@ class CollisionQuery:
         d = self._data
         for i in range(d.ncon):
             c = d.contact[i]
-            if c.dist > 0:
+            if c.dist > -allowance_m:
                 continue
             if include_plant or not (self._plant[c.geom1] or self._plant[c.geom2]):
                 return True
@@ -111,7 +118,7 @@ class CollisionQuery:
         return base, np.asarray(radii)
 
     def path_collisions(self, waypoints: NDArray, resolution_rad: float = 0.001,
-                        include_plant: bool = True) -> int:
+                        include_plant: bool = True, allowance_m: float = 0.0) -> int:
         """Number of colliding samples along a piecewise-linear joint path.
 
         Segments are sampled so consecutive samples differ by at most ``resolution_rad`` in
@@ -122,7 +129,7 @@ class CollisionQuery:
         for a, b in itertools.pairwise(w):
             n = max(1, int(np.ceil(np.max(np.abs(b - a)) / resolution_rad)))
             for s in np.linspace(0.0, 1.0, n + 1)[1:]:
-                hits += self.in_collision(a + s * (b - a), include_plant=include_plant)
+                hits += self.in_collision(a + s * (b - a), include_plant, allowance_m)
         if len(w) == 1:
-            hits += self.in_collision(w[0], include_plant=include_plant)
+            hits += self.in_collision(w[0], include_plant, allowance_m)
         return hits
