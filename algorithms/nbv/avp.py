@@ -72,8 +72,7 @@ the seed chains it, main directions and longitude references taken from the VVPs
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, Literal
@@ -82,6 +81,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from algorithms.blas import blas_single_threaded
 from algorithms.geometry.hemisphere import DirectionGrid, as_unit_vector, chord_from_angle
 from algorithms.geometry.hull import (
     HullPolygon,
@@ -155,31 +155,6 @@ def default_point_radius_m(points: ArrayLike) -> float:
         raise ValueError("cannot estimate the point radius: most points are duplicates; "
                          "pass point_radius_m")
     return r
-
-
-_BLAS_CONTROLLER: list[Any] = []
-
-
-@contextmanager
-def _one_blas_thread() -> Iterator[None]:
-    """Run numpy's BLAS single-threaded inside the block.
-
-    Algorithm 1's BLAS calls are thin ``(n, 3) @ (3,)`` products, which OpenBLAS splits over
-    its worker threads; those spin-wait, and with another process busy on a 2-core machine
-    every call then waits for the other core (measured: the tomato plant 0.36 s → 0.5-0.6 s).
-    One thread is as fast on an idle machine, and every product's rows are the same numbers
-    for any thread count. Uses ``threadpoolctl`` (a scikit-learn dependency) when it can be
-    imported, else does nothing; the controller is created once, on first use.
-    """
-    try:
-        from threadpoolctl import ThreadpoolController
-    except ImportError:  # pragma: no cover - threadpoolctl ships with scikit-learn
-        yield
-        return
-    if not _BLAS_CONTROLLER:
-        _BLAS_CONTROLLER.append(ThreadpoolController())
-    with _BLAS_CONTROLLER[0].limit(limits=1, user_api="blas"):
-        yield
 
 
 def _plant_hull(pts: FloatArray, angle_tol_deg: float,
@@ -383,7 +358,7 @@ def estimate_avps(plant_points: ArrayLike, parts: Sequence[ArrayLike],
     r_pt = default_point_radius_m(pts) if point_radius_m is None else float(point_radius_m)
     if not np.isfinite(r_pt) or r_pt <= 0.0:
         raise ValueError(f"point_radius_m must be > 0 m, got {point_radius_m!r}")
-    with _one_blas_thread():
+    with blas_single_threaded():
         return _algorithm_1(pts, index_sets, axes, refs, ids, rng, d_sight, spacing_deg,
                             increment_frac, r_pt, hull_angle_tol_deg, hull_distance_tol_m,
                             gap_count)

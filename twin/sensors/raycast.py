@@ -14,8 +14,7 @@ for z-depth).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -102,26 +101,6 @@ class Hits:
         return int(self.t.shape[0])
 
 
-_BLAS_CONTROLLER: list[object] = []
-
-
-@contextmanager
-def blas_single_threaded() -> Iterator[None]:
-    """Run numpy's BLAS single-threaded inside the block.
-
-    OpenBLAS worker threads spin-wait after each call; next to Embree's own thread pool on a
-    couple of cores they starve it and every numpy loop (a 921k × 3 by 3 × 3 matmul went from
-    4 ms to 200 ms). The renderer's matrix products are tiny per call, so one BLAS thread is
-    also the fastest choice. Uses ``threadpoolctl`` (a scikit-learn dependency); the controller
-    is created once, after open3d has loaded.
-    """
-    from threadpoolctl import ThreadpoolController
-
-    if not _BLAS_CONTROLLER:
-        _BLAS_CONTROLLER.append(ThreadpoolController())
-    ctl = _BLAS_CONTROLLER[0]
-    with ctl.limit(limits=1, user_api="blas"):  # type: ignore[attr-defined]
-        yield
 
 
 def _rays(origins: NDArray, directions: NDArray) -> NDArray[np.float32]:

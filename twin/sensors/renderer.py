@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.blas import blas_single_threaded
 from twin.errors import RenderError
 from twin.sensors.geometry import DEFAULT_MAX_EDGE_M, SceneGeometry, SensorScene, TriangleSet
 from twin.sensors.illumination import (
@@ -45,7 +46,7 @@ from twin.sensors.illumination import (
     sky_and_ground_radiance,
 )
 from twin.sensors.labels import decode_labels, encode_labels
-from twin.sensors.raycast import STATIC, Hits, RayCaster, blas_single_threaded
+from twin.sensors.raycast import STATIC, Hits, RayCaster
 from twin.sensors.visibility import (
     DEFAULT_DIRECTIONS,
     VertexVisibility,

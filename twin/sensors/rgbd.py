@@ -34,10 +34,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.blas import blas_single_threaded
 from twin.config.schema import RGBDConfig
 from twin.sensors.illumination import ChannelSet
 from twin.sensors.noise import add_depth_noise, frame_rng
-from twin.sensors.raycast import blas_single_threaded
 from twin.sensors.renderer import RenderResult, SpectralRenderer
 from twin.types import CameraIntrinsics, Pose, RGBDFrame
 
