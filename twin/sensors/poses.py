@@ -41,14 +41,13 @@ def look_at(eye_m: Sequence[float], target_m: Sequence[float],
     z (optical axis) toward the target, x right, y down; ``up`` fixes the roll (the image's
     "up" is as close to it as possible). Raises ValueError if the view is along ``up``.
     """
+    from algorithms.geometry.transforms import look_at as rotation_looking_at
+
     eye = np.asarray(eye_m, dtype=np.float64)
     z = np.asarray(target_m, dtype=np.float64) - eye
     if np.linalg.norm(z) < 1e-9:
         raise ValueError("look_at: eye and target coincide")
-    z /= np.linalg.norm(z)
-    x = np.cross(z, np.asarray(up, dtype=np.float64))
-    if np.linalg.norm(x) < 1e-9:
+    x_hint = np.cross(z / np.linalg.norm(z), np.asarray(up, dtype=np.float64))
+    if np.linalg.norm(x_hint) < 1e-9:
         raise ValueError("look_at: the view direction is parallel to 'up'; pick another up")
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return Pose.from_rt(np.stack([x, y, z], axis=1), eye)
+    return Pose.from_rt(rotation_looking_at(eye, eye + z, x_hint), eye)
