@@ -33,11 +33,11 @@ if TYPE_CHECKING:
     from twin.scene import Scene
 
 RGBD_T_TCP = np.linalg.inv(TCP_T_RGBD)
-MOTION_CHECK_STEP_RAD = 0.005
+MOTION_CHECK_STEP_RAD = 0.003
 """Joint-space distance between the states the planner checks along a motion [rad]."""
 FALLBACK_ROLLS_DEG = (90.0, -90.0, 180.0)
 """Rolls about the optical axis tried when the seed's orientation is out of reach [deg]."""
-SIMPLIFY_TIME_S = 0.05
+SIMPLIFY_TIME_S = 0.02
 """Budget of OMPL's path simplifier per leg [s]; it, not RRT, dominated leg times."""
 PLANNER_RANGE_RAD = 1.0
 """Longest tree edge of RRT(-Connect) [rad]; OMPL's default (20 % of the ±2π box, 5.8 rad)
