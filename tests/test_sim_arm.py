@@ -127,3 +127,25 @@ def test_the_referee_allows_the_planning_margin_but_not_more(scene) -> None:
     deeper = q.copy()
     deeper[1] += 0.2
     assert cq.in_collision(deeper, allowance_m=margin)
+
+
+def test_the_planners_query_never_sees_the_plant(scene) -> None:
+    """The planner's collision model has no plant hulls; the referee's has them."""
+    import mujoco
+
+    referee, planner_view = CollisionQuery(scene), CollisionQuery(scene, plant_geometry=False)
+    # put a plant hull right on the flange: find a configuration whose flange is in a leaf
+    m = scene.model
+    data = mujoco.MjData(m)
+    rng = np.random.default_rng(3)
+    found = None
+    for _ in range(4000):
+        q = np.asarray(scene.scenario.arm.home_rad) + rng.uniform(-1.5, 1.5, 6)
+        if referee.in_collision(q, include_plant=True) and not referee.in_collision(q):
+            found = q
+            break
+    assert found is not None, "no configuration touching only the plant was found"
+    assert referee.in_collision(found, include_plant=True)
+    assert not planner_view.in_collision(found, include_plant=True)
+    assert scene.model.geom_contype[scene.plant_collision_geoms].all()  # the scene is untouched
+    del data

@@ -50,7 +50,7 @@ class PlanningWorld:
     def __init__(self, scene: Scene, occupancy: OccupancyMap | None = None,
                  sphere_spacing_m: float = 0.03) -> None:
         self.scene = scene
-        self.collision = CollisionQuery(scene)
+        self.collision = CollisionQuery(scene, plant_geometry=False)
         self.occupancy = occupancy
         self.sphere_spacing_m = sphere_spacing_m
         self.checks = 0

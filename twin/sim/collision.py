@@ -22,23 +22,39 @@ class CollisionQuery:
     the plant's ground-truth hulls, which only the twin's referee may use.
     """
 
-    def __init__(self, scene: Scene) -> None:
+    def __init__(self, scene: Scene, plant_geometry: bool = True) -> None:
+        """``plant_geometry=False`` builds the planner's query on a copy of the model whose
+        plant hulls take no part in collision at all (cheaper than filtering their contacts:
+        MuJoCo skips them in the broad phase); ``include_plant`` then has no effect."""
+        import copy
+
         import mujoco
 
         self._mj = mujoco
         self.scene = scene
-        self._data = mujoco.MjData(scene.model)
+        model = scene.model
+        if not plant_geometry:
+            model = copy.copy(scene.model)
+            model.geom_contype[scene.plant_collision_geoms] = 0
+            model.geom_conaffinity[scene.plant_collision_geoms] = 0
+        self._data = mujoco.MjData(model)
         self._plant = np.zeros(scene.model.ngeom, dtype=bool)
         self._plant[scene.plant_collision_geoms] = True
         self.limits = scene.joint_limits_rad
+        self._mid = self.limits.mean(axis=1)
+        self._half = 0.5 * (self.limits[:, 1] - self.limits[:, 0])
+        self._adr = scene.arm_qpos_adr
+        self._model = model
+        self._kinematics = mujoco.mj_kinematics
+        self._collision = mujoco.mj_collision
 
     def _set(self, q: NDArray) -> None:
         q = np.asarray(q, dtype=np.float64)
         if q.shape != (6,):
             raise KinematicsError(f"a configuration has 6 joint angles, got shape {q.shape}")
-        self._data.qpos[self.scene.arm_qpos_adr] = q
-        self._mj.mj_kinematics(self.scene.model, self._data)
-        self._mj.mj_collision(self.scene.model, self._data)
+        self._data.qpos[self._adr] = q
+        self._kinematics(self._model, self._data)
+        self._collision(self._model, self._data)
 
     def contacts(self, q: NDArray, include_plant: bool = False) -> list[tuple[str, str, float]]:
         """Penetrating contacts at ``q`` as (geom name, geom name, distance [m])."""
@@ -63,17 +79,17 @@ class CollisionQuery:
         collisions allows the margin, since only a penetration beyond it touches the arm.
         """
         qa = np.asarray(q, dtype=np.float64)
-        if np.any(qa < self.limits[:, 0]) or np.any(qa > self.limits[:, 1]):
+        if (np.abs(qa - self._mid) > self._half).any():  # outside the joint limits
             return True
-        self._set(qa)
+        self._set(qa)  # the hot path of every planner check: keep it lean
         d = self._data
-        for i in range(d.ncon):
-            c = d.contact[i]
-            if c.dist > -allowance_m:
-                continue
-            if include_plant or not (self._plant[c.geom1] or self._plant[c.geom2]):
-                return True
-        return False
+        if d.ncon == 0:
+            return False
+        con = d.contact
+        deep = con.dist <= -allowance_m
+        if not include_plant:
+            deep &= ~(self._plant[con.geom1] | self._plant[con.geom2])
+        return bool(deep.any())
 
     def arm_spheres(self, q: NDArray, spacing_m: float = 0.02
                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -86,8 +102,8 @@ class CollisionQuery:
         """
         mj = self._mj
         self._data.qpos[self.scene.arm_qpos_adr] = np.asarray(q, dtype=np.float64)
-        mj.mj_kinematics(self.scene.model, self._data)
-        m, d = self.scene.model, self._data
+        mj.mj_kinematics(self._model, self._data)
+        m, d = self._model, self._data
         centres, radii = [], []
         for g in self.scene.arm_collision_geoms:
             pos, rot, size = d.geom_xpos[g], d.geom_xmat[g].reshape(3, 3), m.geom_size[g]
