@@ -166,3 +166,27 @@ def test_same_ompl_seed_same_paths_across_processes() -> None:
     assert first == run(7)
     assert len(first) > 100
     assert first != run(8)  # the seed really drives the samples (raw RRTConnect path differs)
+
+
+def test_shortcut_keeps_the_path_valid_never_longer_and_drops_needless_vertices() -> None:
+    """Greedy shortcutting: a zig-zag in free space collapses to its end points; around a
+    wall, every kept segment stays valid and the path does not grow."""
+    def free(q: np.ndarray) -> bool:
+        return True
+
+    planner = JointSpacePlanner(free, [-3.0, -3.0], [3.0, 3.0])
+    zigzag = np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 0.0], [3.0, 1.0]]) - 1.5
+    out = planner._shortcut(zigzag, deadline=float("inf"))
+    np.testing.assert_array_equal(out, zigzag[[0, -1]])
+
+    def no_wall(q: np.ndarray) -> bool:
+        return not (abs(q[0]) < 0.2 and q[1] < 1.0)
+
+    walled = JointSpacePlanner(no_wall, [-3.0, -3.0], [3.0, 3.0])
+    detour = np.array([[-1.0, 0.0], [-0.5, 1.2], [0.0, 1.3], [0.5, 1.2], [1.0, 0.0]])
+    short = walled._shortcut(detour, deadline=float("inf"))
+    assert len(short) < len(detour)
+    np.testing.assert_array_equal(short[[0, -1]], detour[[0, -1]])
+    assert validate_path(short, no_wall, 0.001).valid
+    assert np.linalg.norm(np.diff(short, axis=0), axis=1).sum() <= np.linalg.norm(
+        np.diff(detour, axis=0), axis=1).sum() + 1e-12

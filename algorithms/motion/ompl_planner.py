@@ -11,8 +11,9 @@ indexed ``s[i]``; the validity checker is a plain Python function of a state.
   :attr:`JointSpacePlanner.motion_check_step_rad` reports the value in radians. 0.002 let
   brief collisions through in the twin; 0.001 did not.
 - Planners: ``"rrtconnect"`` (default) and ``"rrt"`` (LaValle and Kuffner, as in the seed).
-- Solutions are shortened by OMPL's ``PathSimplifier`` (``SimpleSetup.simplifySolution``),
-  then optionally densified so that no segment is longer than ``interpolate_step_rad``.
+- Solutions are shortened by greedy vertex shortcutting checked by OMPL's motion validator
+  (OMPL's own ``simplifySolution`` overran its time budget ten-fold), then optionally
+  densified so that no segment is longer than ``interpolate_step_rad``.
 - A time-out, an invalid start or goal, or a start or goal outside the joint limits raises
   :class:`PlanningFailure` (a ``ValueError``) with a ``reason``; planning never waits longer
   than ``time_limit_s`` (+ the simplification budget).
@@ -274,6 +275,29 @@ class JointSpacePlanner:
                                   f"[{self.lower_rad[j]:.6g}, {self.upper_rad[j]:.6g}] rad")
         return x
 
+    def _shortcut(self, path: FloatArray, deadline: float) -> FloatArray:
+        """Greedy vertex shortcutting: from each kept waypoint, jump to the farthest later
+        waypoint the motion validator connects directly. Every motion checked is one OMPL
+        itself would check; the result is never longer than the input. Stops at
+        ``deadline`` (``time.perf_counter()`` seconds), keeping the rest of the path as is.
+
+        OMPL's ``simplifySolution(t)`` was replaced by this: it overran its time budget
+        ten-fold on 6-joint paths (0.25 s for a 0.02 s budget), dominating leg times.
+        """
+        keep = [0]
+        i, n = 0, len(path)
+        while i < n - 1:
+            if time.perf_counter() > deadline:
+                keep.extend(range(i + 1, n))
+                break
+            j = n - 1
+            while j > i + 1 and not self._si.checkMotion(self._state(path[i]),
+                                                         self._state(path[j])):
+                j -= 1
+            keep.append(j)
+            i = j
+        return path[keep]
+
     def plan(self, start: ArrayLike, goal: ArrayLike, *, time_limit_s: float = 1.0,
              simplify: bool = True, simplify_time_s: float = 0.5,
              interpolate_step_rad: float | None = None,
@@ -281,7 +305,7 @@ class JointSpacePlanner:
         """A collision-free path from ``start`` to ``goal`` (d,) [rad].
 
         ``time_limit_s``: OMPL's planning time limit [s]. ``simplify``: shorten the solution
-        with OMPL's path simplifier, for at most ``simplify_time_s`` [s].
+        by greedy vertex shortcutting (:meth:`_shortcut`), for at most ``simplify_time_s`` [s].
         ``interpolate_step_rad``: if given, densify the result so that no segment is longer
         [rad]. ``try_direct``: first check the straight segment with OMPL's motion validator
         and return it when valid (no sampling; ``planner == "direct"``).
@@ -326,15 +350,15 @@ class JointSpacePlanner:
                                   f"{time_limit_s:g} s (OMPL status: {status.asString()})",
                                   planning_time_s=t_plan)
         raw_count = int(ss.getSolutionPath().getStateCount())
-        t_simp = 0.0
-        if simplify and simplify_time_s > 0:
-            t1 = time.perf_counter()
-            ss.simplifySolution(float(simplify_time_s))
-            t_simp = time.perf_counter() - t1
         sol = ss.getSolutionPath()
         path = np.array([[sol.getState(k)[i] for i in range(self.dim)]
                          for k in range(sol.getStateCount())], dtype=np.float64)
         path[0], path[-1] = q0, q1
+        t_simp = 0.0
+        if simplify and simplify_time_s > 0:
+            t1 = time.perf_counter()
+            path = self._shortcut(path, deadline=t1 + float(simplify_time_s))
+            t_simp = time.perf_counter() - t1
         if interpolate_step_rad is not None:
             path = densify(path, interpolate_step_rad)
         path.setflags(write=False)

@@ -38,7 +38,7 @@ MOTION_CHECK_STEP_RAD = 0.003
 FALLBACK_ROLLS_DEG = (90.0, -90.0, 180.0)
 """Rolls about the optical axis tried when the seed's orientation is out of reach [deg]."""
 SIMPLIFY_TIME_S = 0.02
-"""Budget of OMPL's path simplifier per leg [s]; it, not RRT, dominated leg times."""
+"""Budget of the path shortcutting per leg [s]."""
 PLANNER_RANGE_RAD = 1.0
 """Longest tree edge of RRT(-Connect) [rad]; OMPL's default (20 % of the ±2π box, 5.8 rad)
 spends its time validating long edges that fail."""
