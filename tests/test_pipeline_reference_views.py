@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from algorithms.geometry.transforms import homogeneous, rot_z
 from algorithms.kinematics.ur_dh import fk
 from algorithms.kinematics.ur_ik import ik_all
 from algorithms.motion import PlanningFailure, seed_ompl, set_ompl_log_level
@@ -152,9 +153,7 @@ def test_reachable_views_have_ik_that_reproduces_the_camera_pose(scene, views, s
     for view in unreachable:
         assert len(view.configurations) == 0 and view.reason
         for roll in (0.0, *FALLBACK_ROLLS_DEG):  # no roll of the view is reachable either
-            c, s = np.cos(np.radians(roll)), np.sin(np.radians(roll))
-            turned = view.viewpoint.pose @ np.array([[c, -s, 0, 0], [s, c, 0, 0],
-                                                     [0, 0, 1, 0], [0, 0, 0, 1.0]])
+            turned = view.viewpoint.pose @ homogeneous(rot_z(np.radians(roll)), np.zeros(3))
             raw = ik_all(turned @ RGBD_T_TCP, limits=lim)
             assert not any(world.is_valid(q) for q in raw)
 

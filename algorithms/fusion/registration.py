@@ -26,10 +26,10 @@ __all__ = ["ICPResult", "register_icp", "rotation_angle_deg"]
 
 def rotation_angle_deg(transform: ArrayLike) -> float:
     """Angle [deg] of the rotation block of a 4×4 (or 3×3) transform, in [0, 180]."""
-    m = np.asarray(transform, dtype=np.float64)
-    r = m[:3, :3]
-    c = (np.trace(r) - 1.0) / 2.0
-    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+    from algorithms.geometry.transforms import rotation_angle
+
+    r = np.asarray(transform, dtype=np.float64)[:3, :3]
+    return float(np.degrees(rotation_angle(np.eye(3), r)))
 
 
 @dataclass(frozen=True)

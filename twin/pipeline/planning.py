@@ -82,10 +82,10 @@ class ViewpointIK:
 
 def _rolled(base_T_cam: NDArray, roll_deg: float) -> NDArray[np.float64]:
     """The same view turned about its optical axis (camera z) by ``roll_deg``."""
-    c, s = np.cos(np.radians(roll_deg)), np.sin(np.radians(roll_deg))
-    rz = np.array([[c, -s, 0.0, 0.0], [s, c, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0],
-                   [0.0, 0.0, 0.0, 1.0]])
-    return np.asarray(base_T_cam, dtype=np.float64) @ rz
+    from algorithms.geometry.transforms import homogeneous, rot_z
+
+    return np.asarray(base_T_cam, dtype=np.float64) @ homogeneous(rot_z(np.radians(roll_deg)),
+                                                                  np.zeros(3))
 
 
 def viewpoint_ik(world: PlanningWorld, base_T_cam: NDArray,
