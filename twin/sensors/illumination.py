@@ -201,14 +201,14 @@ def sky_and_ground_radiance(illum: Illumination, channels: ChannelSet,
     e_dh = illum.irradiance.diffuse_horizontal @ m.T
     e_gnd = (illum.ground_albedo * (illum.irradiance.direct_normal * illum.cos_zenith
                                     + illum.irradiance.diffuse_horizontal)) @ m.T / np.pi
-    d = np.asarray(directions, dtype=np.float64)
-    if d.shape[0] == 0:
-        return np.zeros((0, m.shape[0]), np.float32)
-    d = d / np.linalg.norm(d, axis=1, keepdims=True)
-    ell = illum.sky_weight(d)
-    up = d[:, 2] > 0
-    out = np.where(up[:, None], ell[:, None] * e_dh[None, :], e_gnd[None, :])
-    return out.astype(np.float32)
+    d = np.asarray(directions)
+    out = np.empty((d.shape[0], m.shape[0]), np.float32)
+    out[:] = e_gnd.astype(np.float32)
+    up = np.flatnonzero(d[:, 2] > 0)
+    if up.size:
+        ell = illum.sky_weight(np.take(d, up, axis=0).astype(np.float64))
+        out[up] = (ell[:, None] * e_dh[None, :]).astype(np.float32)
+    return out
 
 
 def blinn_phong_lobe(normals: NDArray, sun_dir: NDArray, view_dirs: NDArray,
@@ -248,50 +248,16 @@ def oren_nayar_factor(normals: NDArray, sun_dir: NDArray, view_dirs: NDArray,
             np.tan(np.minimum(beta, np.radians(89.9)))).astype(np.float32)
 
 
-def shade(terms: F32, surface: NDArray[np.integer], table: F32) -> F32:
-    """(C, N) radiance from geometric terms (7, N) and each pixel's surface index (N,).
-
-    Few channels (colour): per term and channel, gather the surface's coefficient and
-    multiply-add (rows of terms that are zero everywhere are skipped). Many channels (bands):
-    pixels are grouped by surface (a radix sort) so each group is one small matrix product.
+def shade(terms: F32, surface: NDArray[np.integer], table: F32, scale: float = 1.0) -> F32:
+    """(C, N) radiance ``scale · Σ_j table[surface_i, j, c] · terms[j, i]`` from geometric terms
+    (7, N), each pixel's surface index (N,) and the coefficient table (K, 7, C) of
+    :func:`coefficient_table`; pixels with ``surface`` < 0 (misses) get 0.
     """
-    n = terms.shape[1]
-    c = table.shape[2]
-    if n == 0:
-        return np.empty((c, 0), np.float32)
-    kinds = np.flatnonzero(np.bincount(surface, minlength=table.shape[0]))
-    if kinds.size == 1:
-        return table[kinds[0]].T @ terms
-    used = [j for j in range(terms.shape[0]) if np.any(table[kinds, j] != 0)]
-    if c <= 4:
-        # rows 0-2 (lit side) are dense; the far-side and specular rows are non-zero on few
-        # pixels (leaves, glossy surfaces): add them on those pixels only
-        out = np.zeros((c, n), np.float32)
-        dense = [j for j in used if j < 3]
-        sparse = [j for j in used if j >= 3]
-        for j in dense:
-            for ch in range(c):
-                coef = np.take(np.ascontiguousarray(table[:, j, ch]), surface)
-                coef *= terms[j]
-                out[ch] += coef
-        if sparse:
-            rows = np.nonzero(np.any(terms[sparse] != 0, axis=0))[0]
-            surf_rows = np.take(surface, rows)
-            for j in sparse:
-                tj = np.take(terms[j], rows)
-                for ch in range(c):
-                    out[ch, rows] += np.take(np.ascontiguousarray(table[:, j, ch]),
-                                             surf_rows) * tj
-        return out
-    key = surface.astype(np.int16) if table.shape[0] < 2**15 else surface
-    order = np.argsort(key, kind="stable")
-    ks = np.take(surface, order)
-    sorted_terms = np.take(terms, order, axis=1)
-    starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])
-    ends = np.r_[starts[1:], n]
-    out_sorted = np.empty((c, n), np.float32)
-    for a, b in zip(starts, ends, strict=True):
-        np.matmul(table[ks[a]].T, sorted_terms[:, a:b], out=out_sorted[:, a:b])
-    out = np.empty((c, n), np.float32)
-    out[:, order] = out_sorted
-    return out
+    from twin.sensors.kernels import shade_terms
+
+    t = np.ascontiguousarray(terms, dtype=np.float32)
+    if t.ndim != 2 or t.shape[0] != table.shape[1] or np.shape(surface) != (t.shape[1],):
+        raise ValueError(f"terms {t.shape}, surface {np.shape(surface)} and table "
+                         f"{table.shape} do not match")
+    return shade_terms(t, np.ascontiguousarray(surface, dtype=np.int32),
+                       np.ascontiguousarray(table, dtype=np.float32), float(scale))

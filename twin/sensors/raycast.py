@@ -15,11 +15,12 @@ for z-depth).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from twin.sensors import kernels
 from twin.sensors.geometry import TriangleSet
 
 F32 = NDArray[np.float32]
@@ -103,19 +104,17 @@ class Hits:
 
 
 
-def _rays(origins: NDArray, directions: NDArray) -> NDArray[np.float32]:
+def _rays(origins: NDArray, directions: NDArray, offset: float = 0.0) -> NDArray[np.float32]:
+    """(N, 6) Embree rays ``[o + offset·d, d]`` of origins (N, 3) or (3,) and directions."""
     o = np.asarray(origins, dtype=np.float32)
-    d = np.asarray(directions, dtype=np.float32)
+    d = np.ascontiguousarray(directions, dtype=np.float32)
     if d.ndim != 2 or d.shape[1] != 3:
         raise ValueError(f"directions must be (N, 3), got {d.shape}")
     if o.shape == (3,):
-        o = np.broadcast_to(o, d.shape)
-    if o.shape != d.shape:
+        o = o[None, :]
+    elif o.shape != d.shape:
         raise ValueError(f"origins {o.shape} and directions {d.shape} do not match")
-    r = np.empty((d.shape[0], 6), dtype=np.float32)
-    r[:, :3] = o
-    r[:, 3:] = d
-    return r
+    return kernels.pack_rays(np.ascontiguousarray(o), d, np.float32(offset))
 
 
 def _basis(axis: NDArray) -> NDArray[np.float64]:
@@ -125,58 +124,6 @@ def _basis(axis: NDArray) -> NDArray[np.float64]:
     e1 = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
     e1 /= np.linalg.norm(e1)
     return np.stack([e1, np.cross(a, e1), a], axis=1)
-
-
-def _clip_front(corners: NDArray[np.float64], near: float) -> NDArray[np.float64]:
-    """Vertices of triangles (m, 3, 3) clipped to z ≥ near: kept corners and edge crossings."""
-    z = corners[:, :, 2]
-    out = [corners[z >= near]]
-    for i, j in ((0, 1), (1, 2), (2, 0)):
-        a, b = corners[:, i], corners[:, j]
-        za, zb = z[:, i], z[:, j]
-        cross = (za - near) * (zb - near) < 0
-        if np.any(cross):
-            f = ((near - za[cross]) / (zb[cross] - za[cross]))[:, None]
-            out.append(a[cross] + f * (b[cross] - a[cross]))
-    pts = np.concatenate(out)
-    return pts[pts[:, 2] >= near * (1.0 - 1e-9)]
-
-
-_GRID = 256
-
-
-def _in_any_box(x: NDArray, y: NDArray, boxes: NDArray,
-                ahead: tuple[NDArray, NDArray] | None = None) -> NDArray[np.bool_]:
-    """(N,) points (x, y) that may lie inside one of the boxes [x0, y0, x1, y1] (and, with
-    ``ahead`` = (z per point, zmax per box), have z ≤ that box's zmax).
-
-    Conservative: the boxes are rasterised onto a 256 × 256 grid over their union (a cell is
-    marked when a box touches it), so a point is kept whenever its cell is marked.
-    """
-    lo = boxes[:, :2].min(axis=0)
-    hi = boxes[:, 2:4].max(axis=0)
-    size = np.maximum(hi - lo, 1e-12) / _GRID
-    occ = np.zeros((_GRID, _GRID), dtype=bool)
-    zmax = np.full((_GRID, _GRID), -np.inf)
-    for k, b in enumerate(boxes):
-        i0, j0 = np.clip(((b[:2] - lo) / size).astype(int), 0, _GRID - 1)
-        i1, j1 = np.clip(((b[2:4] - lo) / size).astype(int), 0, _GRID - 1)
-        occ[i0:i1 + 1, j0:j1 + 1] = True
-        if ahead is not None:
-            zmax[i0:i1 + 1, j0:j1 + 1] = np.maximum(zmax[i0:i1 + 1, j0:j1 + 1], ahead[1][k])
-    inside = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1])
-    idx = np.nonzero(inside)[0]
-    out = np.zeros(x.shape[0], dtype=bool)
-    if idx.size == 0:
-        return out
-    ix = np.clip(((np.take(x, idx) - lo[0]) / size[0]).astype(np.int64), 0, _GRID - 1)
-    iy = np.clip(((np.take(y, idx) - lo[1]) / size[1]).astype(np.int64), 0, _GRID - 1)
-    cell = ix * _GRID + iy
-    keep = np.take(occ.ravel(), cell)
-    if ahead is not None:
-        keep &= np.take(ahead[0], idx) <= np.take(zmax.ravel(), cell)
-    out[idx] = keep
-    return out
 
 
 class _EmbreeScene:
@@ -260,14 +207,15 @@ class RayCaster:
         self._moving = _EmbreeScene(moving, extra)
 
     def cast(self, origins: NDArray, directions: NDArray, *,
-             moving_mask: NDArray[np.bool_] | None = None,
+             moving_mask: NDArray[np.bool_] | None = None, offset: float = 0.0,
              laps: Callable[[str], None] | None = None) -> Hits:
-        """First hits of rays ``origins + t·directions`` (origins (N, 3) or (3,)).
+        """First hits of rays ``origins + t·directions`` with t > ``offset`` (origins (N, 3)
+        or (3,)); ``Hits.t`` counts from ``origins``.
 
         ``moving_mask`` (N,) limits the test against the moving triangles to the rays that
         can reach them (see :meth:`moving_mask_from_point`); ``None`` tests every ray.
         """
-        rays = _rays(origins, directions)
+        rays = _rays(origins, directions, offset)
         t, prim, uv = self._static.cast(rays)
         if laps is not None:
             laps("embree primary (static)")
@@ -284,7 +232,9 @@ class RayCaster:
                 part[c] = MOVING
         if laps is not None:
             laps("embree primary (moving)")
-        out = self._hits(origins, directions, t, part, prim, uv)
+        out = self._hits(rays, t, part, prim, uv)
+        if offset != 0.0:
+            out = replace(out, t=out.t + np.float32(offset))
         if laps is not None:
             laps("hit attributes")
         return out
@@ -296,33 +246,25 @@ class RayCaster:
         ``axis``: unit viewing axis. Each moving geom's triangles are clipped to the half-space
         ``(x - origin)·axis ≥ near`` (what lies closer, e.g. the camera's own housing behind
         its front face, is never seen) and projected onto the plane at distance 1; a ray is
-        kept when its direction falls in the bounding box of one geom's projection.
-        Conservative: it never drops a ray that could hit.
+        kept when its direction falls in the bounding box of one geom's projection (grown by
+        1e-3). Conservative: it never drops a ray that could hit.
         """
-        d = np.asarray(directions, dtype=np.float32)
+        d = np.ascontiguousarray(directions, dtype=np.float32)
         n = d.shape[0]
         mv = self._moving.tris
         if mv.n_triangles == 0 or n == 0:
             return np.zeros(n, dtype=bool)
         basis = _basis(axis)
-        rel = (mv.vertices.astype(np.float64) - np.asarray(origin, dtype=np.float64)) @ basis
-        boxes = []
-        for _, f0, f1, _, _ in mv.geom_spans:
-            corners = rel[mv.faces[f0:f1]]  # (m, 3, 3)
-            pts = _clip_front(corners, near)
-            if pts.shape[0] == 0:
-                continue
-            tan = pts[:, :2] / pts[:, 2:3]
-            boxes.append(np.r_[tan.min(axis=0) - 1e-3, tan.max(axis=0) + 1e-3])
-        if not boxes:
+        spans = np.array([(f0, f1) for _, f0, f1, _, _ in mv.geom_spans], dtype=np.int64)
+        boxes = kernels.perspective_boxes(mv.vertices, mv.faces, spans,
+                                          np.asarray(origin, dtype=np.float64), basis,
+                                          float(near))
+        boxes = boxes[boxes[:, 4] > 0]
+        if boxes.shape[0] == 0:
             return np.zeros(n, dtype=bool)
-        b32 = basis.astype(np.float32)
-        dz = d @ b32[:, 2]
-        ok = dz > 0
-        inv = np.float32(1.0) / np.where(ok, dz, np.float32(1.0))
-        tx = (d @ b32[:, 0]) * inv
-        ty = (d @ b32[:, 1]) * inv
-        return ok & _in_any_box(tx, ty, np.array(boxes))
+        boxes[:, :2] -= 1e-3
+        boxes[:, 2:4] += 1e-3
+        return kernels.rays_in_boxes(d, basis, boxes, True)
 
     def moving_mask_parallel(self, origins: NDArray, direction: NDArray,
                              margin_m: float = 1e-3) -> NDArray[np.bool_]:
@@ -334,77 +276,20 @@ class RayCaster:
         if mv.n_triangles == 0 or n == 0:
             return np.zeros(n, dtype=bool)
         basis = _basis(direction)
-        v = mv.vertices.astype(np.float64) @ basis
-        boxes = []
-        for _, _, _, v0, v1 in mv.geom_spans:
-            vg = v[v0:v1]
-            boxes.append(np.r_[vg[:, :2].min(axis=0) - margin_m, vg[:, :2].max(axis=0) + margin_m,
-                               vg[:, 2].max() + margin_m])
-        bx = np.array(boxes)
-        p = np.asarray(origins, dtype=np.float32) @ basis.astype(np.float32)
-        return _in_any_box(p[:, 0], p[:, 1], bx[:, :4], ahead=(p[:, 2], bx[:, 4]))
+        spans = np.array([(v0, v1) for _, _, _, v0, v1 in mv.geom_spans], dtype=np.int64)
+        boxes = kernels.parallel_boxes(mv.vertices, spans, basis, float(margin_m))
+        return kernels.rays_in_boxes(np.asarray(origins, dtype=np.float32), basis, boxes, False)
 
-    def _hits(self, origins: NDArray, directions: NDArray, t: F32, part: NDArray[np.int8],
+    def _hits(self, rays: NDArray[np.float32], t: F32, part: NDArray[np.int8],
               prim: NDArray[np.int64], uv: F32) -> Hits:
-        d = np.ascontiguousarray(directions, dtype=np.float32)
-        n = d.shape[0]
-        hit = part >= 0
-        static_ts, moving_ts = self._static.tris, self._moving.tris
-        moving_rows = np.nonzero(part == MOVING)[0]
-        # gather the static attributes for every ray (clamped index), then patch the few moving
-        # rows and the misses: contiguous gathers beat scattered writes
-        p0 = np.maximum(prim, 0)
-        if moving_rows.size:
-            p0[moving_rows] = 0
-        tri = prim.astype(np.int32)
-        all_hit = bool(hit.all())
-
-        def gather(a_static: NDArray, a_moving: NDArray, fill: float | int) -> NDArray:
-            if static_ts.n_triangles:
-                out = np.take(a_static, p0, axis=0)
-            else:
-                out = np.zeros((n, *a_static.shape[1:]), a_static.dtype)
-            if moving_rows.size:
-                out[moving_rows] = np.take(a_moving, np.take(prim, moving_rows), axis=0)
-            if not all_hit:
-                out[~hit] = fill
-            return out
-
-        tags = gather(self._static.tags, self._moving.tags, -1)
-        fnorm = gather(static_ts.face_normals, moving_ts.face_normals, 0.0)
-        t_hit = t if all_hit else np.where(hit, t, np.float32(0.0))
-        points = d * t_hit[:, None]
-        points += np.asarray(origins, dtype=np.float32)
-        front = np.einsum("ij,ij->i", fnorm, d) < 0
-        back = np.nonzero(~front)[0]
-        fnorm[back] *= np.float32(-1.0)
-        snorm = fnorm
-        smooth = (tags[:, 1] & SMOOTH_FLAG) > 0
-        if np.any(smooth):
-            snorm = fnorm.copy()
-            for code, ts in ((STATIC, static_ts), (MOVING, moving_ts)):
-                rows = np.nonzero(smooth & (part == code))[0]
-                if rows.size == 0:
-                    continue
-                corners = np.take(ts.faces, np.take(prim, rows), axis=0)
-                vn = np.take(ts.vertex_normals, corners.ravel(), axis=0).reshape(-1, 3, 3)
-                w = np.take(uv, rows, axis=0)
-                # n = n0 + u (n1 - n0) + v (n2 - n0)
-                sn = vn[:, 0] + w[:, :1] * (vn[:, 1] - vn[:, 0]) + w[:, 1:] * (vn[:, 2] - vn[:, 0])
-                sn *= np.where(np.take(front, rows), np.float32(1.0), np.float32(-1.0))[:, None]
-                length = np.sqrt(np.einsum("ij,ij->i", sn, sn))
-                dr = np.take(d, rows, axis=0)
-                # a degenerate or silhouette normal (leaning away from the viewer) falls back to
-                # the geometric one, the honest normal there
-                bad = (length < 1e-12) | (np.einsum("ij,ij->i", sn, dr) > 0)
-                sn /= np.where(bad, np.float32(1.0), length)[:, None]
-                if np.any(bad):
-                    sn[bad] = np.take(fnorm, rows[bad], axis=0)
-                snorm[rows] = sn
-        front &= hit
-        return Hits(t=t.astype(np.float32, copy=False), part=part, tri=tri, tags=tags,
-                    uv=np.asarray(uv, dtype=np.float32), points=points, face_normal=fnorm,
-                    normal=snorm, front=front, sets=(static_ts, moving_ts))
+        st, mv = self._static, self._moving
+        tags, points, fnorm, snorm, front = kernels.hit_attributes(
+            rays, t, part, prim, uv, SMOOTH_FLAG,
+            st.tris.face_normals, st.tris.faces, st.tris.vertex_normals, st.tags,
+            mv.tris.face_normals, mv.tris.faces, mv.tris.vertex_normals, mv.tags)
+        return Hits(t=t.astype(np.float32, copy=False), part=part, tri=prim.astype(np.int32),
+                    tags=tags, uv=np.asarray(uv, dtype=np.float32), points=points,
+                    face_normal=fnorm, normal=snorm, front=front, sets=(st.tris, mv.tris))
 
     def occluded(self, origins: NDArray, directions: NDArray, *, tnear: float = 0.0,
                  tfar: float = np.inf, include_static: bool = True,
@@ -414,7 +299,15 @@ class RayCaster:
 
         ``moving_mask`` (N,) limits the moving-set test to the rays that may reach it.
         """
-        rays = _rays(origins, directions)
+        return self.occluded_rays(_rays(origins, directions), tnear=tnear, tfar=tfar,
+                                  include_static=include_static, include_moving=include_moving,
+                                  moving_mask=moving_mask)
+
+    def occluded_rays(self, rays: NDArray[np.float32], *, tnear: float = 0.0,
+                      tfar: float = np.inf, include_static: bool = True,
+                      include_moving: bool = True,
+                      moving_mask: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
+        """:meth:`occluded` of packed (N, 6) float32 rays ``[origin, direction]``."""
         occ = np.zeros(rays.shape[0], dtype=bool)
         if include_static:
             occ |= self._static.occluded(rays, tnear, tfar)

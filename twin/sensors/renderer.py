@@ -12,12 +12,17 @@ so the arm and sensor head cast shadows), and gives the radiance of every channe
 see the sky (above the horizon) or the distant ground (below).
 
 Baked per scene (valid for any sun): the sky/ground visibility bits of every static vertex.
-Per illumination: the sky-weighted visibility fractions, their per-triangle interpolation
-tables and the spectral coefficient tables. Per frame: the moving geometry, the pixel rays,
-one shadow ray per lit pixel, and the moving geometry's share of the sky of the visible
-vertices near it. Sun visibility is deliberately not baked: a shadow ray per pixel costs about
-half a primary cast and keeps shadow edges exact at the MS camera's ~0.3 mm pixels, where a
-per-vertex bake would smear them across triangles of up to ``max_edge_m``.
+Per illumination: the sky-weighted visibility fractions per vertex and the spectral
+coefficient tables. Per frame: the moving geometry, the pixel rays, one shadow ray per lit
+pixel, and the moving geometry's share of the sky of the visible vertices near it. Sun
+visibility is deliberately not baked: a shadow ray per pixel costs about a third of a primary
+cast and keeps shadow edges exact at the MS camera's ~0.3 mm pixels, where a per-vertex bake
+would smear them across triangles of up to ``max_edge_m``.
+
+Everything per pixel after Embree (hit attributes, sun cosines and shadow-ray origins, the
+visibility interpolation, the geometric terms and their product with the coefficient tables)
+runs in the compiled loops of :mod:`twin.sensors.kernels`; NumPy only gathers the shadow rays
+and handles the rare options (specular lobe, Oren-Nayar) on their pixels.
 
 ``SpectralRenderer.last_timings`` holds the seconds per stage of the last render.
 """
@@ -26,7 +31,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -34,9 +39,9 @@ from numpy.typing import NDArray
 
 from algorithms.blas import blas_single_threaded
 from twin.errors import RenderError
+from twin.sensors import kernels
 from twin.sensors.geometry import DEFAULT_MAX_EDGE_M, SceneGeometry, SensorScene, TriangleSet
 from twin.sensors.illumination import (
-    N_TERMS,
     ChannelSet,
     Illumination,
     blinn_phong_lobe,
@@ -46,7 +51,7 @@ from twin.sensors.illumination import (
     sky_and_ground_radiance,
 )
 from twin.sensors.labels import decode_labels, encode_labels
-from twin.sensors.raycast import STATIC, Hits, RayCaster
+from twin.sensors.raycast import Hits, RayCaster
 from twin.sensors.visibility import (
     DEFAULT_DIRECTIONS,
     VertexVisibility,
@@ -324,26 +329,6 @@ def _leaf_materials(plant: object) -> list[Material]:
     return out
 
 
-def _triangle_tables(vis: F32, faces: NDArray[np.int32]) -> tuple[F32, F32]:
-    """Per-triangle interpolation tables of vertex visibility (n_vertices, 4).
-
-    A value at Embree barycentrics (u, v) is ``T0 + u·T1 + v·T2`` with T0 = corner 0,
-    T1 = corner 1 - corner 0, T2 = corner 2 - corner 0. Returns the side-0 table (m, 3, 2)
-    [sky, ground] (opaque surfaces) and the two-sided table (m, 3, 4).
-    """
-    c = vis[faces].astype(np.float32)  # (m, 3, 4)
-    both = np.stack([c[:, 0], c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]], axis=1)
-    return np.ascontiguousarray(both[:, :, [0, 2]]), np.ascontiguousarray(both)
-
-
-def _interpolate(table_rows: F32, uv: F32) -> F32:
-    """(n, k) values ``T0 + u·T1 + v·T2`` of gathered table rows (n, 3, k) at uv (n, 2)."""
-    w = np.empty((uv.shape[0], 3), np.float32)
-    w[:, 0] = 1.0
-    w[:, 1:] = uv
-    return np.einsum("nkj,nk->nj", table_rows, w)
-
-
 class SpectralRenderer:
     """Ray-cast renderer of one scene (see the module docstring).
 
@@ -404,8 +389,6 @@ class SpectralRenderer:
                                                      self._sky_weight)
         # per vertex: sky on sides 0 (+n) and 1 (-n), ground on sides 0 and 1
         self._vis = np.ascontiguousarray(np.concatenate([vis.sky, vis.ground], axis=1))
-        # per triangle, its corners' values: side 0 only (opaque surfaces) and both sides
-        self._tri_vis0, self._tri_vis = _triangle_tables(self._vis, self.geometry.static.faces)
         self._tables.clear()
 
     @property
@@ -449,46 +432,30 @@ class SpectralRenderer:
         lap("moving geometry")
         rot = world_T_cam.rotation.astype(np.float32)
         origin = world_T_cam.translation.astype(np.float32)
-        cam_dirs = self._pixel_rays(intrinsics)
-        dirs = cam_dirs @ rot.T
-        near = np.float32(self.options.near_m)
-        mask = self.caster.moving_mask_from_point(origin, rot[:, 2], dirs, float(near))
+        dirs = self._pixel_rays(intrinsics) @ rot.T
+        near = float(self.options.near_m)
+        mask = self.caster.moving_mask_from_point(origin, rot[:, 2], dirs, near)
         lap("ray setup")
-        hits = self.caster.cast(origin + near * dirs, dirs, moving_mask=mask, laps=lap)
-        if near > 0:
-            hits = replace(hits, t=hits.t + near)
+        hits = self.caster.cast(origin, dirs, moving_mask=mask, offset=near, laps=lap)
         self._check_inside(hits, world_T_cam)
-        n = len(hits)
         surface = np.ascontiguousarray(hits.extra[:, 0])
         label = np.ascontiguousarray(hits.extra[:, 1])
         table = self._table(channels)
-        c = channels.n_channels
-        hi = np.nonzero(hits.hit)[0]
-        full = hi.size == n
-        surf_hi = surface if full else np.take(surface, hi)
         lap("hit bookkeeping")
-        terms, sun_vis = self._terms(hits, hi, surf_hi, origin, lap)
-        if full:
-            radiance = shade(terms, surf_hi, table)
-        else:
-            radiance = np.empty((c, n), np.float32)
-            radiance[:, hi] = shade(terms, surf_hi, table)
-            miss = np.nonzero(~hits.hit)[0]
-            radiance[:, miss] = sky_and_ground_radiance(
-                self._illum, channels, np.take(dirs, miss, axis=0)).T
-        if irradiance_scale != 1.0:
-            radiance *= np.float32(irradiance_scale)
-        if full:
-            sun_visible = sun_vis
-        else:
-            sun_visible = np.zeros(n, bool)
-            sun_visible[hi] = sun_vis
+        terms, sun_visible = self._terms(hits, surface, origin, lap)
+        radiance = shade(terms, surface, table, irradiance_scale)
+        miss = np.flatnonzero(surface < 0)
+        if miss.size:
+            sky = sky_and_ground_radiance(self._illum, channels, np.take(dirs, miss, axis=0))
+            if irradiance_scale != 1.0:
+                sky *= np.float32(irradiance_scale)
+            radiance[:, miss] = sky.T
         lap("shade")
         self.last_timings = lap.laps
         h, w = intrinsics.height, intrinsics.width
         return RenderResult(
-            radiance=radiance.reshape(c, h, w), depth_m=hits.t.reshape(h, w), hits=hits,
-            surface=surface, label=label, sun_visible=sun_visible,
+            radiance=radiance.reshape(channels.n_channels, h, w), depth_m=hits.t.reshape(h, w),
+            hits=hits, surface=surface, label=label, sun_visible=sun_visible,
             intrinsics=intrinsics, world_T_cam=world_T_cam)
 
     def _pixel_rays(self, intrinsics: CameraIntrinsics) -> F32:
@@ -513,45 +480,38 @@ class SpectralRenderer:
                               f"is inside geom {g} {name!r}: {frac:.0%} of its rays hit the "
                               "inside of a closed surface; move the camera out of the solid")
 
-    def _moving_sky(self, static_tris: NDArray[np.integer]
-                    ) -> tuple[F32, NDArray[np.bool_]] | None:
-        """The moving geometry's sky occlusion of the vertices of ``static_tris``.
+    def _moving_sky(self, hits: Hits) -> F32 | None:
+        """The moving geometry's sky occlusion of the static vertices ``hits`` landed beside.
 
-        Returns (vertex visibility (n_vertices, 4) with the occlusion applied, per-triangle
-        flag of the triangles whose corners changed), or None when nothing is near.
+        Returns the vertex visibility (n_vertices, 4) with the occlusion applied, or None when
+        nothing is near.
         Vertices where the moving geoms' bounding spheres may subtend at least
-        ``moving_sky_min_fraction`` of a hemisphere are grouped by cells (``moving_sky_cell_m``
-        times a power of two, about 1/8 of their distance to the moving geometry) and by the
-        dominant axis of their normal; one representative per group is re-cast against the
-        moving geometry and its ratio scales the group.
+        ``moving_sky_min_fraction`` of a hemisphere (:func:`kernels.vertices_near_spheres`)
+        are grouped by cells (``moving_sky_cell_m`` times a power of two, about 1/8 of their
+        distance to the moving geometry) and by the dominant axis of their normal; one
+        representative per group is re-cast against the moving geometry and its ratio scales
+        the group.
         """
         moving = self.caster.moving
-        if not self.options.moving_sky_occlusion or moving.n_triangles == 0 \
-                or len(static_tris) == 0:
+        if not self.options.moving_sky_occlusion or moving.n_triangles == 0:
             return None
         static = self.geometry.static
-        nv = static.vertices.shape[0]
-        corner = np.take(static.faces, static_tris, axis=0)
-        ids = np.flatnonzero(np.bincount(corner.ravel(), minlength=nv))
-        pts = np.take(static.vertices, ids, axis=0).astype(np.float64)
-        share = np.zeros(ids.size)
-        dist = np.full(ids.size, np.inf)
-        for c, r in self._moving_spheres():
-            d2 = np.maximum(np.sum((pts - c) ** 2, axis=1), r * r)
-            share += 0.5 * r * r / d2  # ≈ Ω/(2π) of a sphere seen from afar, 0.5 at contact
-            dist = np.minimum(dist, np.sqrt(d2) - r)
-        sel = share >= self.options.moving_sky_min_fraction
-        near = ids[sel]
+        spans = np.array([(v0, v1) for _, _, _, v0, v1 in moving.geom_spans], dtype=np.int64)
+        centres, radii = kernels.bounding_spheres(moving.vertices, spans)
+        near, dist = kernels.vertices_near_spheres(
+            hits.part, hits.tri, static.faces, static.vertices, centres, radii,
+            float(self.options.moving_sky_min_fraction))
         if near.size == 0:
             return None
+        pts = np.take(static.vertices, near, axis=0).astype(np.float64)
         nrm = np.take(static.vertex_normals, near, axis=0)
         axis = np.argmax(np.abs(nrm), axis=1)
         sign = np.take_along_axis(nrm, axis[:, None], axis=1)[:, 0] > 0
         # the arm's sky shadow blurs with distance: cells of ~1/8 of the distance to it,
         # in powers of two of moving_sky_cell_m; one int64 key per (cell, normal class)
         c0 = self.options.moving_sky_cell_m
-        level = np.clip(np.floor(np.log2(np.maximum(dist[sel], c0) / (8.0 * c0))), 0, 7)
-        cell = np.floor(pts[sel] / (c0 * 2.0 ** level)[:, None]).astype(np.int64)
+        level = np.clip(np.floor(np.log2(np.maximum(dist, c0) / (8.0 * c0))), 0, 7)
+        cell = np.floor(pts / (c0 * 2.0 ** level)[:, None]).astype(np.int64)
         cell = np.clip(cell + 2**14, 0, 2**15 - 1)
         key = ((cell[:, 0] << 49) | (cell[:, 1] << 34) | (cell[:, 2] << 19)
                | ((2 * axis + sign).astype(np.int64) << 3) | level.astype(np.int64))
@@ -565,170 +525,71 @@ class SpectralRenderer:
             return None
         out = self._vis.copy()
         out[near[changed]] *= ratio[changed]
-        touched = np.zeros(nv, dtype=bool)
-        touched[near[changed]] = True
-        tri_flag = np.zeros(static.n_triangles, dtype=bool)
-        tri_flag[static_tris] = touched[corner].any(axis=1)
-        return out, tri_flag
-
-    def _moving_spheres(self) -> list[tuple[NDArray[np.float64], float]]:
-        """Bounding sphere (centre [m], radius [m]) of each moving geom as posed now."""
-        mv = self.caster.moving
-        out = []
-        for _, _, _, v0, v1 in mv.geom_spans:
-            v = mv.vertices[v0:v1].astype(np.float64)
-            c = 0.5 * (v.min(axis=0) + v.max(axis=0))
-            out.append((c, float(np.max(np.linalg.norm(v - c, axis=1)))))
         return out
 
-    def _terms(self, hits: Hits, idx: NDArray[np.int64], surface: NDArray[np.int32],
-               camera_origin: NDArray, lap: _Laps) -> tuple[F32, NDArray[np.bool_]]:
-        """(7, K) geometric terms of the hit pixels ``idx`` and their sun visibility.
+    def _terms(self, hits: Hits, surface: NDArray[np.int32], camera_origin: NDArray,
+               lap: _Laps) -> tuple[F32, NDArray[np.bool_]]:
+        """(7, N) geometric terms of every ray and its sun visibility (False on a miss).
 
         Rows: direct (lit viewer side), sky, ground (viewer side), direct, sky, ground (far
-        side, weighted by T), specular lobe; see :mod:`twin.sensors.illumination`.
+        side, weighted by T), specular lobe; see :mod:`twin.sensors.illumination`. One shadow
+        ray toward the sun per pixel that needs it (:func:`twin.sensors.kernels.sun_rays`)
+        against static and moving geometry; sky and ground visibility from the baked vertex
+        table, with the moving geometry's share removed near it
+        (:func:`twin.sensors.kernels.geometric_terms`).
         """
-        k = idx.size
-        terms = np.zeros((N_TERMS, k), np.float32)
-        if k == 0:
-            return terms, np.zeros(0, bool)
+        n = len(hits)
         s = self._illum.sun_dir_world.astype(np.float32)
-        full = k == len(hits)  # every ray hit: no gathers needed
-
-        def sub(a: NDArray) -> NDArray:
-            return a if full else np.take(a, idx, axis=0)
-
-        n_s, n_f, p, front = sub(hits.normal), sub(hits.face_normal), sub(hits.points), \
-            sub(hits.front)
-        cf = n_f @ s
-        cs = cf if hits.normal is hits.face_normal else n_s @ s
-        trans = np.take(self._surf.transmissive, surface)
-        any_trans = bool(np.any(trans))
-        lit = cf > 0
-        # the sun reaches the viewer's side (cos > 0 there) or, through a leaf, the far side
-        need = lit & (cs > 0)
-        if any_trans:
-            need |= ~lit & trans & (cs < 0)
-        sun_vis = np.zeros(k, bool)
-        ni = np.nonzero(need)[0]
-        lap("terms: cosines")
+        trans = self._surf.transmissive
+        cos_sun, lit, need, rays = kernels.sun_rays(
+            hits.points, hits.face_normal, hits.normal, surface, trans, s,
+            float(self.options.shadow_offset_m))
+        lap("terms: sun cosines")
+        sun_vis = need.copy()
+        ni = np.flatnonzero(need)
         if ni.size:
-            eps = np.float32(self.options.shadow_offset_m)
-            every = ni.size == k  # the shadow test covers every pixel: no gathers
-            off = np.copysign(eps, cf if every else np.take(cf, ni))
-            o = n_f * off[:, None] if every else np.take(n_f, ni, axis=0) * off[:, None]
-            o += p if every else np.take(p, ni, axis=0)
-            mm = self.caster.moving_mask_parallel(o, s)
+            shadow = rays if ni.size == n else np.take(rays, ni, axis=0)
+            mm = self.caster.moving_mask_parallel(shadow[:, :3], s)
             lap("terms: shadow setup")
-            occ = self.caster.occluded(o, np.broadcast_to(s, o.shape), moving_mask=mm)
-            if every:
+            occ = self.caster.occluded_rays(shadow, moving_mask=mm)
+            if ni.size == n:
                 sun_vis = ~occ
             else:
                 sun_vis[ni] = ~occ
             lap("embree shadow rays")
-        g_dir = np.abs(cs)
-        g_dir *= sun_vis
-        np.multiply(g_dir, lit, out=terms[0])
-        if any_trans:
-            np.multiply(g_dir, ~lit, out=terms[3])
-        # sky and ground visibility: baked per vertex (static), 1 on moving geometry;
-        # opaque surfaces were baked on their +n side (side 0), leaves on both sides
-        vis_sky = np.ones(k, np.float32)
-        vis_gnd = np.ones(k, np.float32)
-        far_sky = far_gnd = None
-        part = sub(hits.part)
-        st = np.nonzero(part == STATIC)[0]
-        if st.size:
-            all_static = st.size == k
-            ist = st if full else np.take(idx, st)
-            tri = hits.tri if (full and all_static) else np.take(hits.tri, ist)
-            uv = hits.uv if (full and all_static) else np.take(hits.uv, ist, axis=0)
-            tr_st = trans if all_static else np.take(trans, st)
-            lap("terms: direct")
-            seen = np.flatnonzero(np.bincount(tri, minlength=self.geometry.static.n_triangles))
-            moved = self._moving_sky(seen)
-            lap("moving sky occlusion")
-            # opaque pixels from the side-0 table, leaves from the two-sided one
-            n_leaf = int(np.count_nonzero(tr_st))
-            if n_leaf < st.size:
-                op = np.nonzero(~tr_st)[0] if n_leaf else None
-                per0 = _interpolate(np.take(self._tri_vis0, tri if op is None else
-                                            np.take(tri, op), axis=0),
-                                    uv if op is None else np.take(uv, op, axis=0))
-                if all_static and op is None:
-                    vis_sky = np.ascontiguousarray(per0[:, 0])
-                    vis_gnd = np.ascontiguousarray(per0[:, 1])
-                else:
-                    rows0 = st if op is None else np.take(st, op)
-                    vis_sky[rows0] = per0[:, 0]
-                    vis_gnd[rows0] = per0[:, 1]
-
-            def two_sided(rows_st: NDArray[np.int64], table_rows: F32) -> None:
-                nonlocal far_sky, far_gnd
-                per = _interpolate(table_rows, np.take(uv, rows_st, axis=0))
-                rows = np.take(st, rows_st)
-                back = ~np.take(front, rows) & np.take(trans, rows)  # viewer on side 1: swap
-                per[back] = per[back][:, [1, 0, 3, 2]]
-                vis_sky[rows] = per[:, 0]
-                vis_gnd[rows] = per[:, 2]
-                if np.any(np.take(trans, rows)):
-                    if far_sky is None or far_gnd is None:
-                        far_sky = np.ones(k, np.float32)
-                        far_gnd = np.ones(k, np.float32)
-                    far_sky[rows] = per[:, 1]
-                    far_gnd[rows] = per[:, 3]
-
-            lv = np.nonzero(tr_st)[0]
-            if lv.size:
-                two_sided(lv, np.take(self._tri_vis, np.take(tri, lv), axis=0))
-            if moved is not None:
-                # pixels on triangles whose corners the arm shades: tables of the moved values
-                vis_v, tri_flag = moved
-                fix = np.nonzero(np.take(tri_flag, tri))[0]
-                if fix.size:
-                    f_tris, where = np.unique(np.take(tri, fix), return_inverse=True)
-                    _, t_moved = _triangle_tables(vis_v, self.geometry.static.faces[f_tris])
-                    two_sided(fix, t_moved[where.reshape(-1)])
+        moved = self._moving_sky(hits)
+        vis = self._vis if moved is None else moved
+        lap("moving sky occlusion")
+        isotropic = self._illum.sky == "isotropic"
+        sky_f = sky_f_back = np.zeros(0, np.float32)
+        if not isotropic:
+            hi = np.flatnonzero(surface >= 0)
+            n_hi = np.take(hits.normal, hi, axis=0)
+            sky_f = np.zeros(n, np.float32)
+            sky_f_back = np.zeros(n, np.float32)
+            sky_f[hi] = self._illum.sky_factor(n_hi)
+            sky_f_back[hi] = self._illum.sky_factor(-n_hi)
+        terms = kernels.geometric_terms(
+            cos_sun, lit, sun_vis, hits.normal, hits.part, hits.tri, hits.uv, hits.front,
+            surface, trans, self.geometry.static.faces, vis, sky_f, sky_f_back, isotropic)
         lap("terms: visibility")
-        if self._illum.sky == "isotropic":
-            up = n_s[:, 2] + np.float32(1.0)
-            up *= np.float32(0.5)  # F_sky(n) = F_ground(-n) = (1 + n_z)/2
-            down = np.float32(1.0) - up  # F_ground(n) = F_sky(-n)
-            np.multiply(up, vis_sky, out=terms[1])
-            np.multiply(down, vis_gnd, out=terms[2])
-            f_sky_back, f_gnd_back = down, up
-        else:
-            np.multiply(self._illum.sky_factor(n_s), vis_sky, out=terms[1])
-            np.multiply(self._illum.ground_factor(n_s), vis_gnd, out=terms[2])
-            f_sky_back = f_gnd_back = None
-        if any_trans:
-            ti = np.nonzero(trans)[0]
-            fs = np.ones(k, np.float32) if far_sky is None else far_sky
-            fg = np.ones(k, np.float32) if far_gnd is None else far_gnd
-            if f_sky_back is None or f_gnd_back is None:
-                back_n = -np.take(n_s, ti, axis=0)
-                terms[4, ti] = self._illum.sky_factor(back_n) * np.take(fs, ti)
-                terms[5, ti] = self._illum.ground_factor(back_n) * np.take(fg, ti)
-            else:
-                terms[4, ti] = np.take(f_sky_back, ti) * np.take(fs, ti)
-                terms[5, ti] = np.take(f_gnd_back, ti) * np.take(fg, ti)
 
         def view_of(rows: NDArray[np.int64]) -> NDArray[np.float64]:
-            v = np.asarray(camera_origin, np.float64) - np.take(p, rows, axis=0)
+            v = np.asarray(camera_origin, np.float64) - np.take(hits.points, rows, axis=0)
             return v / np.linalg.norm(v, axis=1, keepdims=True)
 
         if np.any(self._surf.specular > 0):
-            spec = np.nonzero((np.take(self._surf.specular, surface) > 0) & lit & sun_vis)[0]
+            spec = np.flatnonzero((np.take(self._surf.specular, surface) > 0) & lit & sun_vis)
             if spec.size:
-                ns = np.take(n_s, spec, axis=0).astype(np.float64)
+                ns = np.take(hits.normal, spec, axis=0).astype(np.float64)
                 lobe = blinn_phong_lobe(ns, s.astype(np.float64), view_of(spec),
                                         self.options.specular_exponent)
-                terms[6, spec] = lobe * np.maximum(np.take(cs, spec), 0.0)
+                terms[6, spec] = lobe * np.maximum(np.take(cos_sun, spec), 0.0)
         for key, sigma in self.options.oren_nayar_sigma_deg:
-            on = np.nonzero(surface == self._surf.names.index(key))[0]
+            on = np.flatnonzero(surface == self._surf.names.index(key))
             if on.size:
-                terms[0, on] *= oren_nayar_factor(np.take(n_s, on, axis=0).astype(np.float64),
-                                                  s.astype(np.float64), view_of(on),
-                                                  float(np.radians(sigma)))
+                terms[0, on] *= oren_nayar_factor(
+                    np.take(hits.normal, on, axis=0).astype(np.float64), s.astype(np.float64),
+                    view_of(on), float(np.radians(sigma)))
         lap("terms: sky and lobes")
         return terms, sun_vis
