@@ -45,7 +45,7 @@ class Hits:
             flags (:data:`CLOSED_FLAG`, :data:`SMOOTH_FLAG`), then the E extra columns given to
             :class:`RayCaster` (e.g. material indices).
         uv: (N, 2) float32 Embree barycentrics (u, v) (see :attr:`bary`).
-        points: (N, 3) float32 hit points [m] (origin on a miss).
+        points: (N, 3) float32 hit points [m] (the ray's start on a miss).
         face_normal: (N, 3) float32 unit geometric normal facing the viewer.
         normal: (N, 3) float32 unit interpolated (smooth) normal, flipped like ``face_normal``.
         front: (N,) bool the ray met the triangle's right-hand side.
