@@ -264,3 +264,39 @@ def test_hit_attributes_flip_normals_to_the_viewer_and_fall_back_on_silhouettes(
     # the viewer
     assert np.any((tags[k, 1] & smooth_flag > 0) & hit & ~ok)
     assert np.all(np.einsum("ij,ij->i", snorm[hit], dd[hit]) <= 1e-6)
+
+
+def test_poisson_by_inversion_is_the_poisson_quantile_of_the_uniform() -> None:
+    from scipy.stats import poisson
+
+    rng = _rng(10)
+    lam = rng.uniform(0.0, 30.0, 5000)
+    lam[:50] = 0.0
+    u = rng.random(5000)
+    k = kernels.poisson_by_inversion(lam, u)
+    want = poisson.ppf(u, lam)  # the least k with CDF(k) ≥ u
+    want[lam == 0] = 0.0
+    close = np.abs(poisson.cdf(want, lam) - u) < 1e-12  # ties decided by rounding
+    np.testing.assert_array_equal(k[~close], want[~close])
+    assert close.mean() < 1e-3
+    # one λ for every draw (a dark frame) takes the guide-table path: the same answers
+    for lam0 in (0.0, 0.4, 3.7, 29.0):
+        const = np.full(20_000, lam0)
+        u = rng.random(20_000)
+        k = kernels.poisson_by_inversion(const, u)
+        want = np.zeros(20_000) if lam0 == 0 else poisson.ppf(u, lam0)
+        np.testing.assert_array_equal(k, want)
+        walked = kernels.poisson_by_inversion(np.r_[const, 1.0], np.r_[u, 0.5])[:-1]
+        np.testing.assert_array_equal(k, walked)
+
+
+def test_shot_and_read_noise_switches_to_one_gaussian_above_the_threshold() -> None:
+    rng = _rng(11)
+    mean = rng.uniform(0, 3000, 4000).astype(np.float32)
+    z = rng.standard_normal(4000).astype(np.float32)
+    out = kernels.shot_and_read_noise(mean, z, 12.0, 1000.0)
+    big = mean >= 1000
+    m = mean.astype(np.float64)
+    want = np.where(big, m + z * np.sqrt(m + 144.0), z * 12.0)
+    np.testing.assert_allclose(out, want, rtol=1e-6, atol=1e-4)
+    assert 0 < big.mean() < 1

@@ -1,4 +1,4 @@
-"""Compiled per-ray loops of the renderer (numba).
+"""Compiled per-ray and per-pixel loops of the renderer and the sensor models (numba).
 
 The renderer's work after Embree is a handful of per-pixel formulas: the hit point, the
 viewer-facing normals, the sun's cosines, the baked sky/ground visibility interpolated at the
@@ -486,3 +486,104 @@ def parallel_boxes(vertices: F32, spans: NDArray[np.int64], basis: NDArray[np.fl
         out[gi, 0], out[gi, 1] = lo[0] - margin, lo[1] - margin
         out[gi, 2], out[gi, 3], out[gi, 4] = hi[0] + margin, hi[1] + margin, hi[2] + margin
     return out
+
+
+def shot_and_read_noise(mean_e: F32, z: F32, read_e: float, gaussian_min_e: float) -> F32:
+    """Noisy electrons of one Gaussian draw ``z`` (N,) per pixel [e-].
+
+    Means ≥ ``gaussian_min_e`` get shot and read noise together, μ + z·√(μ + σ_read²);
+    the others read noise only, z·σ_read (their Poisson counts are added by the caller).
+    """
+    out = np.empty(mean_e.shape[0], np.float32)
+    _shot_and_read_noise(mean_e, z, read_e, gaussian_min_e, out)
+    return out
+
+
+@njit(**_JIT)
+def _shot_and_read_noise(mean_e: F32, z: F32, read_e: float, gaussian_min_e: float,
+                         out: F32) -> None:
+    n = mean_e.shape[0]
+    r2 = np.float32(read_e * read_e)
+    r = np.float32(read_e)
+    g = np.float32(gaussian_min_e)
+    for i in range(n):
+        m = mean_e[i]
+        if m >= g:
+            out[i] = m + z[i] * np.sqrt(m + r2)
+        else:
+            out[i] = z[i] * r
+
+
+def poisson_by_inversion(lam: NDArray[np.floating], u: NDArray[np.float64]) -> F32:
+    """Exact Poisson draws: k = the least k with CDF_λ(k) ≥ u, one uniform u per draw.
+
+    The CDF is summed from P(0) = e^-λ with P(k) = P(k-1)·λ/k, so it suits small means
+    (λ < ~30, where e^-λ is far from underflow); the walk stops at k = 1000. ``lam`` may be
+    float32 or float64 (the walk runs in float64); counts are returned as float32.
+    """
+    out = np.empty(lam.shape[0], np.float32)
+    if lam.size and lam.min() == lam.max():  # one λ (a dark frame): a guide table
+        _count_below(u, _poisson_cdf(float(lam[0])), out)
+    else:
+        _poisson_by_inversion(lam, u, out)
+    return out
+
+
+@njit(**_JIT)
+def _poisson_cdf(lam: float) -> NDArray[np.float64]:
+    """CDF_λ(0..K), K the first k where it reaches 1 - 1e-16 (at most 1000)."""
+    cdf = np.empty(1001)
+    p = np.exp(-lam)
+    cdf[0] = p
+    size = 1
+    while cdf[size - 1] < 1.0 - 1e-16 and size < 1001:
+        p *= lam / size
+        cdf[size] = cdf[size - 1] + p
+        size += 1
+    return cdf[:size]
+
+
+_GUIDE_CELLS = 4096
+
+
+@njit(**_JIT)
+def _count_below(u: NDArray[np.float64], cdf: NDArray[np.float64], out: F32) -> None:
+    """out_i = the least k with cdf_k ≥ u_i (len(cdf) if none), by a guide table.
+
+    The unit interval is cut into cells; a cell that lies inside one CDF step gives its k
+    directly, the few that straddle a step start the search at their first candidate.
+    """
+    m = _GUIDE_CELLS
+    start = np.empty(m, np.int64)
+    exact = np.empty(m, np.bool_)
+    k = 0
+    kmax = cdf.shape[0]
+    for c in range(m):
+        lo = c / m
+        while k < kmax and cdf[k] < lo:
+            k += 1
+        start[c] = k
+        exact[c] = k == kmax or cdf[k] >= (c + 1) / m
+    for i in range(u.shape[0]):
+        x = u[i]
+        c = min(int(x * m), m - 1)
+        j = start[c]
+        if not exact[c]:
+            while j < kmax and cdf[j] < x:
+                j += 1
+        out[i] = j
+
+
+@njit(**_JIT)
+def _poisson_by_inversion(lam: NDArray[np.floating], u: NDArray[np.float64], out: F32
+                          ) -> None:
+    for i in range(lam.shape[0]):
+        la = np.float64(lam[i])
+        p = np.exp(-la)
+        c = p
+        k = 0
+        while u[i] > c and k < 1000:
+            k += 1
+            p *= la / k
+            c += p
+        out[i] = k

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from twin.sensors import kernels
+
 F32 = NDArray[np.float32]
 
 GAUSSIAN_SHOT_MIN_E = 1000.0
@@ -114,30 +116,18 @@ class PixelNoiseModel:
             raise ValueError("mean electrons must be finite and ≥ 0")
         flat = mu.reshape(-1)
         z = rng.standard_normal(flat.size, dtype=np.float32)
-        read = np.float32(self.read_noise_e)
-        big = flat >= GAUSSIAN_SHOT_MIN_E
-        n_big = int(np.count_nonzero(big))
-        if n_big == flat.size:
-            out = np.sqrt(flat + read * read)
-            out *= z
-            out += flat
-            return out.reshape(mu.shape)
-        out = z * read
-        if n_big:
-            out = np.where(big, flat + z * np.sqrt(flat + read * read), out)
-        rest = np.nonzero(~big)[0] if n_big else None
-        lam = flat if rest is None else flat[rest]
-        counts = np.empty(lam.size, np.float32)
-        small = lam < SMALL_POISSON_MAX_E
-        if small.all():
-            counts[:] = _poisson_by_inversion(lam.astype(np.float64), rng)
-        else:
-            counts[small] = _poisson_by_inversion(lam[small].astype(np.float64), rng)
-            counts[~small] = rng.poisson(lam[~small].astype(np.float64))
-        if rest is None:
-            out += counts
-        else:
-            out[rest] += counts
+        out = kernels.shot_and_read_noise(flat, z, self.read_noise_e, GAUSSIAN_SHOT_MIN_E)
+        small = flat < SMALL_POISSON_MAX_E
+        n_small = int(np.count_nonzero(small))
+        if n_small == flat.size:  # e.g. a dark frame: no gathers
+            out += _poisson_by_inversion(flat, rng)
+        elif n_small:
+            rows = np.flatnonzero(small)
+            out[rows] += _poisson_by_inversion(np.take(flat, rows), rng)
+        if n_small < flat.size:
+            mid = np.flatnonzero(~small & (flat < GAUSSIAN_SHOT_MIN_E))
+            if mid.size:
+                out[mid] += rng.poisson(np.take(flat, mid).astype(np.float64))
         return out.reshape(mu.shape)
 
     def to_dn(self, electrons: NDArray) -> NDArray[np.uint16]:
@@ -157,40 +147,10 @@ class PixelNoiseModel:
         return self.to_dn(self.sample_electrons(signal_e, exposure_s, rng))
 
 
-def _poisson_by_inversion(lam: NDArray[np.float64], rng: np.random.Generator
-                          ) -> NDArray[np.float64]:
+def _poisson_by_inversion(lam: NDArray[np.floating], rng: np.random.Generator) -> F32:
     """Exact Poisson draws for small means λ (< ~30): one uniform u per draw, k = the least k
-    with CDF(k) ≥ u. A constant λ (a dark frame) looks k up in its CDF table; otherwise the
-    CDF is walked only for the draws not yet placed."""
-    u = rng.random(lam.size)
-    if lam.size and np.all(lam == lam[0]):
-        lam0 = float(lam[0])
-        kmax = int(lam0 + 12.0 * np.sqrt(lam0) + 30.0)
-        j = np.arange(kmax + 1)
-        log_pmf = j * np.log(lam0) - lam0 - np.cumsum(np.r_[0.0, np.log(j[1:])]) if lam0 > 0 \
-            else np.where(j == 0, 0.0, -np.inf)
-        cdf = np.cumsum(np.exp(log_pmf))
-        needed = cdf[cdf < 1.0 - 1e-16]  # thresholds a float64 uniform can still exceed
-        if needed.size <= 64:
-            k8 = np.zeros(lam.size, np.uint8)
-            for c in needed:  # k = #{j : u > CDF(j)}
-                k8 += u > c
-            return k8.astype(np.float64)
-        return np.minimum(np.searchsorted(cdf, u, side="left"), kmax).astype(np.float64)
-    k = np.zeros(lam.size)
-    pmf = np.exp(-lam)
-    cdf = pmf.copy()
-    todo = np.nonzero(u > cdf)[0]
-    j = 0
-    while todo.size:
-        j += 1
-        pmf[todo] *= lam[todo] / j
-        cdf[todo] += pmf[todo]
-        k[todo] = j
-        todo = todo[u[todo] > cdf[todo]]
-        if j > 1000:  # unreachable for λ < 30 (CDF reaches 1 - 1e-300 long before)
-            break
-    return k
+    with CDF(k) ≥ u (:func:`twin.sensors.kernels.poisson_by_inversion`)."""
+    return kernels.poisson_by_inversion(lam, rng.random(lam.size))
 
 
 def depth_noise_sigma_m(z_m: NDArray, sigma_mm_at_1m: float) -> NDArray[np.float64]:
