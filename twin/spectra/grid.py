@@ -8,6 +8,7 @@ PROSPECT-D itself runs 400-2500 nm (:data:`PROSPECT_WAVELENGTHS_NM`); :func:`to_
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,15 @@ WAVELENGTHS_NM: FloatArray = _frozen(np.arange(400.0, 1001.0, 1.0))
 PROSPECT_WAVELENGTHS_NM: FloatArray = _frozen(np.arange(400.0, 2501.0, 1.0))
 """PROSPECT-D's native grid [nm]: 400, 401, ..., 2500 (2101 samples)."""
 
-ASSET_DIR: Path = Path(__file__).resolve().parents[2] / "assets" / "spectra"
+def _spectra_asset_dir() -> Path:
+    """``assets/spectra`` of a source checkout (or an editable install), else the copy that
+    the wheel installs under ``<prefix>/share/phenotwin/assets`` (pyproject ``data-files``)."""
+    source = Path(__file__).resolve().parents[2] / "assets" / "spectra"
+    installed = Path(sys.prefix) / "share" / "phenotwin" / "assets" / "spectra"
+    return source if source.is_dir() or not installed.is_dir() else installed
+
+
+ASSET_DIR: Path = _spectra_asset_dir()
 """Folder of the spectral tables (``ms_bands.csv``, ``prospect_d.csv``)."""
 
 
