@@ -33,7 +33,8 @@ def test_writes_every_output_in_its_format(render_run: Path) -> None:
     meta = json.loads((render_run / "meta.json").read_text())
     assert len(meta["ms"]["bands"]) == 25 and meta["ms"]["exposure_s"] > 0
     assert meta["rgbd"]["intrinsics"]["width"] == 1280
-    for name in ("labels.png", "render.rrd", "ms_false_colour.png", "metrics.json"):
+    for name in ("labels.png", "render.rrd", "ms_false_colour.png", "depth_colour.png",
+                 "metrics.json"):
         assert (render_run / name).stat().st_size > 0
 
 
@@ -50,6 +51,21 @@ def test_the_default_view_sees_the_plant_in_depth_and_colour(render_run: Path) -
     leaf = organ == 2
     assert leaf.mean() > 0.002, "the plant's leaves are not in the default view"
     assert (depth[leaf] > 0).mean() > 0.5, "most leaf pixels have no depth"
+
+
+def test_depth_colour_shows_valid_depth_near_violet_far_red_and_invalid_black(
+        render_run: Path) -> None:
+    depth = read_png(render_run / "depth.png")
+    colour = read_png(render_run / "depth_colour.png")
+    assert colour.shape == (*depth.shape, 3) and colour.dtype == np.uint8
+    assert np.all(colour[depth == 0] == 0)
+    valid = depth > 0
+    assert np.all(colour[valid].max(axis=1) > 0)
+    z = depth[valid]
+    near = colour[valid][z <= np.percentile(z, 1)].astype(int)
+    far = colour[valid][z >= np.percentile(z, 99)].astype(int)
+    assert np.mean(near[:, 2] - near[:, 0]) > 5  # turbo's near end is blue-violet
+    assert np.mean(far[:, 0] - far[:, 2]) > 100  # its far end is red
 
 
 def test_same_seed_same_bytes(render_run: Path, tmp_path: Path) -> None:

@@ -1,6 +1,7 @@
 """``twin render``: one RGB-D frame and one 25-band MS frame from a chosen pose.
 
-Writes ``rgb.png`` (1280×720 sRGB), ``depth.png`` (uint16 mm, 0 = invalid), ``ms_dn.npy``
+Writes ``rgb.png`` (1280×720 sRGB), ``depth.png`` (uint16 mm, 0 = invalid),
+``depth_colour.png`` (the same depth colour-mapped for a person to look at), ``ms_dn.npy``
 (25×216×409 uint16 DN), ``ms_dark.npy`` (the dark frame), ``ms_false_colour.png`` (three bands
 for a person to look at), ``labels.png`` (organ/leaf ids of the RGB-D pixels, colour-coded),
 ``meta.json`` (intrinsics, poses, band table, exposure, sun), ``render.rrd`` and a flat
@@ -78,6 +79,22 @@ def false_colour(ms: SpectralFrame) -> np.ndarray:
     return np.stack(chans, axis=-1).astype(np.uint8)
 
 
+def depth_colour(depth_mm: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8 of a uint16 depth image [mm]: valid pixels on matplotlib's ``turbo``
+    map from their 1st (violet, near) to 99th (red, far) percentile, invalid (0) pixels black."""
+    from matplotlib import colormaps
+
+    valid = depth_mm > 0
+    img = np.zeros((*depth_mm.shape, 3), np.uint8)
+    if not valid.any():
+        return img
+    z = depth_mm[valid].astype(np.float64)
+    lo, hi = np.percentile(z, [1.0, 99.0])
+    t = np.clip((z - lo) / max(hi - lo, 1.0), 0.0, 1.0)
+    img[valid] = (colormaps["turbo"](t)[:, :3] * 255.0 + 0.5).astype(np.uint8)
+    return img
+
+
 def label_colours(labels: np.ndarray) -> np.ndarray:
     """A colour per label value (stable hash), black where the ray hit nothing."""
     lab = labels.astype(np.int64)
@@ -106,6 +123,7 @@ def run_render(scenario_path: str, out: str | Path, pose: str | None = None,
 
     run.write_png("rgb.png", rgbd.rgb)
     run.write_png("depth.png", rgbd.depth_mm)
+    run.write_png("depth_colour.png", depth_colour(rgbd.depth_mm))
     run.write_npy("ms_dn.npy", ms.dn)
     run.write_npy("ms_dark.npy", ms.dark_dn)
     run.write_png("ms_false_colour.png", false_colour(ms))
