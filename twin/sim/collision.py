@@ -47,6 +47,10 @@ class CollisionQuery:
         self._model = model
         self._kinematics = mujoco.mj_kinematics
         self._collision = mujoco.mj_collision
+        self._base_T_world = scene.world_T_base.inverse()
+        self._templates: dict[float, tuple[NDArray, NDArray, NDArray]] = {}
+        self._posed: NDArray[np.float64] | None = None
+        """The configuration ``_data`` holds kinematics of (set by :meth:`_set`)."""
 
     def _set(self, q: NDArray) -> None:
         q = np.asarray(q, dtype=np.float64)
@@ -55,6 +59,7 @@ class CollisionQuery:
         self._data.qpos[self._adr] = q
         self._kinematics(self._model, self._data)
         self._collision(self._model, self._data)
+        self._posed = q.copy()
 
     def contacts(self, q: NDArray, include_plant: bool = False) -> list[tuple[str, str, float]]:
         """Penetrating contacts at ``q`` as (geom name, geom name, distance [m])."""
@@ -98,40 +103,56 @@ class CollisionQuery:
 
         Capsules and cylinders become spheres of their radius along the axis every
         ``spacing_m``; boxes become spheres of their half-diagonal in the box's cross-section
-        along the longest axis. Conservative: the union covers each geom.
+        along the longest axis. Conservative: the union covers each geom. The spheres' places
+        in their geom's frame are worked out once per spacing; a call poses them.
         """
-        mj = self._mj
-        self._data.qpos[self.scene.arm_qpos_adr] = np.asarray(q, dtype=np.float64)
-        mj.mj_kinematics(self._model, self._data)
-        m, d = self._model, self._data
-        centres, radii = [], []
+        qa = np.asarray(q, dtype=np.float64)
+        if self._posed is None or not np.array_equal(self._posed, qa):
+            self._data.qpos[self._adr] = qa
+            self._kinematics(self._model, self._data)
+            self._posed = qa.copy()
+        geom, local, radii = self._sphere_template(float(spacing_m))
+        d = self._data
+        rot = d.geom_xmat[geom].reshape(-1, 3, 3)
+        world = d.geom_xpos[geom] + np.einsum("sij,sj->si", rot, local)
+        return self._base_T_world.apply(world), radii
+
+    def _sphere_template(self, spacing_m: float
+                         ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+        """(geom id, centre in the geom's frame [m], radius [m]) of every covering sphere."""
+        cached = self._templates.get(spacing_m)
+        if cached is not None:
+            return cached
+        mj, m = self._mj, self._model
+        capsule, cylinder = int(mj.mjtGeom.mjGEOM_CAPSULE), int(mj.mjtGeom.mjGEOM_CYLINDER)
+        geoms, local, radii = [], [], []
         for g in self.scene.arm_collision_geoms:
-            pos, rot, size = d.geom_xpos[g], d.geom_xmat[g].reshape(3, 3), m.geom_size[g]
+            size = m.geom_size[g]
             gtype = int(m.geom_type[g])  # a numpy int never equals a pybind enum member
-            capsule, cylinder = int(mj.mjtGeom.mjGEOM_CAPSULE), int(mj.mjtGeom.mjGEOM_CYLINDER)
             if gtype in (capsule, cylinder):
-                r, half = size[0], size[1]
-                axis = rot[:, 2]
-                # cylinders: spheres of radius √(r²+(s/2)²) so the flat ends are covered too
-                rad = r if gtype == capsule else float(np.hypot(r, spacing_m))
+                k, half = 2, float(size[1])
+                # cylinders: spheres of radius √(r²+s²) so the flat ends are covered too
+                rad = float(size[0]) if gtype == capsule else float(np.hypot(size[0], spacing_m))
             elif gtype == int(mj.mjtGeom.mjGEOM_BOX):
                 k = int(np.argmax(size[:3]))
-                axis = rot[:, k]
-                half = size[k]
-                others = [size[i] for i in range(3) if i != k]
-                rad = float(np.hypot(*others))
-                rad = float(np.hypot(rad, spacing_m / 2))
+                half = float(size[k])
+                rad = float(np.hypot(float(np.hypot(*[size[i] for i in range(3) if i != k])),
+                                     spacing_m / 2))
             else:  # spheres and anything else: its bounding sphere
-                centres.append(pos.copy())
+                geoms.append(int(g))
+                local.append(np.zeros(3))
                 radii.append(float(m.geom_rbound[g]))
                 continue
             n = max(2, int(np.ceil(2 * half / spacing_m)) + 1)
             for t in np.linspace(-half, half, n):
-                centres.append(pos + t * axis)
+                offset = np.zeros(3)
+                offset[k] = t
+                geoms.append(int(g))
+                local.append(offset)
                 radii.append(rad)
-        world = np.asarray(centres)
-        base = self.scene.world_T_base.inverse().apply(world)
-        return base, np.asarray(radii)
+        out = (np.asarray(geoms, dtype=np.int64), np.asarray(local), np.asarray(radii))
+        self._templates[spacing_m] = out
+        return out
 
     def path_collisions(self, waypoints: NDArray, resolution_rad: float = 0.001,
                         include_plant: bool = True, allowance_m: float = 0.0) -> int:
