@@ -189,11 +189,12 @@ class Acquisition:
 
     def _ms_visibility(self, cam_points: NDArray, plant: NDArray[np.bool_],
                        ms: SpectralFrame) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
-        """Which plant points the MS camera sees, and their dark-subtracted DN (N, 25).
+        """Which points the MS camera sees (N,), and the dark-subtracted DN (P, 25) of the P
+        ``plant`` points in their order (NaN where unseen).
 
         Points are projected into the MS camera (its extrinsic beside the RGB-D camera); a
         z-buffer of all the frame's points at MS resolution rejects points hidden from the MS
-        camera's slightly different viewpoint.
+        camera's slightly different viewpoint. Only plant points count as seen.
         """
         intr = ms.intrinsics
         ms_T_rgbd = np.linalg.inv(self.ms_T)
@@ -211,10 +212,12 @@ class Acquisition:
         seen = np.zeros(len(p), dtype=bool)
         seen[inside] = z[inside] <= zbuf[flat] + MS_DEPTH_TOLERANCE_M
         seen &= plant
-        dn = np.full((len(p), ms.dn.shape[0]), np.nan)
-        idx = np.flatnonzero(seen)
-        signal = ms.dn.astype(np.float64) - ms.dark_dn.astype(np.float64)
-        dn[idx] = signal[:, v[idx], u[idx]].T
+        on_plant = np.flatnonzero(plant)
+        dn = np.full((on_plant.size, ms.dn.shape[0]), np.nan)
+        rows = np.flatnonzero(seen[on_plant])
+        src = on_plant[rows]
+        vv, uu = v[src], u[src]
+        dn[rows] = (ms.dn[:, vv, uu].astype(np.float64) - ms.dark_dn[:, vv, uu]).T
         return seen, dn
 
     def capture(self, step: str, viewpoint: Viewpoint) -> Capture:
@@ -244,7 +247,7 @@ class Acquisition:
         if keep.size:
             self.fused.add_frame(base_points[keep],
                                  attributes={"rgb": bp.attributes["rgb"][keep],
-                                             "ms_dn": dn[keep],
+                                             "ms_dn": dn,
                                              "ms_seen": seen[keep].astype(np.float64)})
         sub = bp.pixels[:, 0] % OCCUPANCY_STRIDE == 0
         sub &= bp.pixels[:, 1] % OCCUPANCY_STRIDE == 0
