@@ -149,3 +149,21 @@ def test_the_planners_query_never_sees_the_plant(scene) -> None:
     assert not planner_view.in_collision(found, include_plant=True)
     assert scene.model.geom_contype[scene.plant_collision_geoms].all()  # the scene is untouched
     del data
+
+
+def test_arm_spheres_follow_the_asked_configuration_whatever_was_checked_before(scene) -> None:
+    """The spheres reuse the kinematics of the state just collision-checked; they must never
+    come from a stale one."""
+    rng = np.random.default_rng(3)
+    qs = rng.uniform(-2.5, 2.5, (6, 6))
+    fresh = [CollisionQuery(scene).arm_spheres(q, 0.03) for q in qs]
+    cq = CollisionQuery(scene)
+    for i, q in enumerate(qs):
+        cq.in_collision(qs[(i + 1) % len(qs)])  # pose another configuration first
+        centres, radii = cq.arm_spheres(q, 0.03)
+        np.testing.assert_array_equal(centres, fresh[i][0])
+        np.testing.assert_array_equal(radii, fresh[i][1])
+        cq.in_collision(q)  # now the same one: reused, same answer
+        np.testing.assert_array_equal(cq.arm_spheres(q, 0.03)[0], fresh[i][0])
+    # another spacing is another template
+    assert len(cq.arm_spheres(qs[0], 0.01)[1]) > len(fresh[0][1])
