@@ -300,3 +300,43 @@ def test_shot_and_read_noise_switches_to_one_gaussian_above_the_threshold() -> N
     want = np.where(big, m + z * np.sqrt(m + 144.0), z * 12.0)
     np.testing.assert_allclose(out, want, rtol=1e-6, atol=1e-4)
     assert 0 < big.mean() < 1
+
+
+def test_hemisphere_rays_leave_each_vertex_on_the_side_they_point_to() -> None:
+    rng = _rng(12)
+    k, d = 30, 64
+    p = rng.normal(size=(k, 3))
+    n = rng.normal(size=(k, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    dirs = rng.normal(size=(d, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    two = rng.random(k) < 0.5
+    cos = n @ dirs.T
+    mask = rng.random((k, d)) < 0.8
+    for m in (None, mask):
+        rays, vi, di = kernels.hemisphere_rays(cos, p, n, two, dirs, 1e-4, mask=m)
+        want = (cos > 0) | (two[:, None] & (cos < 0))
+        if m is not None:
+            want &= m
+        wv, wd = np.nonzero(want)
+        np.testing.assert_array_equal(vi, wv)
+        np.testing.assert_array_equal(di, wd)
+        side = np.where(cos[wv, wd] > 0, 1.0, -1.0)
+        origins = p[wv] + (1e-4 * side)[:, None] * n[wv]
+        np.testing.assert_array_equal(rays[:, :3], origins.astype(np.float32))
+        np.testing.assert_array_equal(rays[:, 3:], dirs[wd].astype(np.float32))
+
+
+def test_escape_bits_pack_like_numpy_packbits() -> None:
+    rng = _rng(13)
+    k, d = 20, 50
+    vi = np.repeat(np.arange(k), d)
+    di = np.tile(np.arange(d), k)
+    prim = rng.integers(-1, 10, k * d)
+    tri_geom = rng.integers(0, 4, 10).astype(np.int32)
+    ground = np.array([False, True, False, True])
+    dz = rng.uniform(-1, 1, d)
+    bits = np.zeros((k, (d + 7) // 8), np.uint8)
+    kernels.set_escape_bits(vi, di, prim, tri_geom, ground, dz, bits)
+    esc = (prim < 0) | ((dz[di] <= 0) & ground[tri_geom[np.maximum(prim, 0)]] & (prim >= 0))
+    np.testing.assert_array_equal(bits, np.packbits(esc.reshape(k, d), axis=1))

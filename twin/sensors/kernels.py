@@ -587,3 +587,67 @@ def _poisson_by_inversion(lam: NDArray[np.floating], u: NDArray[np.float64], out
             p *= la / k
             c += p
         out[i] = k
+
+
+def hemisphere_rays(cos: NDArray[np.float64], points: NDArray[np.float64],
+                    normals: NDArray[np.float64], two_sided: NDArray[np.bool_],
+                    directions: NDArray[np.float64], offset_m: float,
+                    mask: NDArray[np.bool_] | None = None
+                    ) -> tuple[F32, NDArray[np.int64], NDArray[np.int64]]:
+    """The visibility bake's rays of k vertices toward D directions.
+
+    ``cos`` (k, D) = n·ω. A vertex casts toward every ω on its +n side (cos > 0) and, when
+    ``two_sided``, on its -n side (cos < 0), from ``offset_m`` off the surface on that side;
+    ``mask`` (k, D) keeps only some of those. Returns the (M, 6) float32 rays and each ray's
+    vertex row and direction index (row-major order).
+    """
+    m = np.zeros((0, 0), np.bool_) if mask is None else mask
+    count = _hemisphere_rays(cos, points, normals, two_sided, directions, offset_m, m,
+                             np.empty((0, 6), np.float32), np.empty(0, np.int64),
+                             np.empty(0, np.int64), False)
+    rays = np.empty((count, 6), np.float32)
+    vertex = np.empty(count, np.int64)
+    direction = np.empty(count, np.int64)
+    _hemisphere_rays(cos, points, normals, two_sided, directions, offset_m, m, rays, vertex,
+                     direction, True)
+    return rays, vertex, direction
+
+
+@njit(**_JIT)
+def _hemisphere_rays(cos: NDArray[np.float64], points: NDArray[np.float64],
+                     normals: NDArray[np.float64], two_sided: NDArray[np.bool_],
+                     directions: NDArray[np.float64], offset_m: float,
+                     mask: NDArray[np.bool_], rays: F32, vertex: NDArray[np.int64],
+                     direction: NDArray[np.int64], fill: bool) -> int:
+    """Count the rays (``fill`` False) or write them; returns the count."""
+    masked = mask.shape[0] > 0
+    m = 0
+    for v in range(cos.shape[0]):
+        both = two_sided[v]
+        for i in range(cos.shape[1]):
+            c = cos[v, i]
+            if not (c > 0.0 or (both and c < 0.0)) or (masked and not mask[v, i]):
+                continue
+            if fill:
+                step = offset_m * (1.0 if c > 0.0 else -1.0)
+                for a in range(3):
+                    rays[m, a] = points[v, a] + step * normals[v, a]
+                    rays[m, 3 + a] = directions[i, a]
+                vertex[m] = v
+                direction[m] = i
+            m += 1
+    return m
+
+
+@njit(**_JIT)
+def set_escape_bits(vertex: NDArray[np.int64], direction: NDArray[np.int64],
+                    prim: NDArray[np.int64], triangle_geom: NDArray[np.int32],
+                    ground_geom: NDArray[np.bool_], direction_z: NDArray[np.float64],
+                    bits: NDArray[np.uint8]) -> None:
+    """Set the bit (``np.packbits`` order) of every ray that escapes: it hits nothing
+    (``prim`` < 0), or points downward (ω_z ≤ 0) and first meets a ``ground_geom``."""
+    for r in range(vertex.shape[0]):
+        p = prim[r]
+        i = direction[r]
+        if p < 0 or (direction_z[i] <= 0.0 and ground_geom[triangle_geom[p]]):
+            bits[vertex[r], i >> 3] |= np.uint8(128 >> (i & 7))

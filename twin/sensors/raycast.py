@@ -322,11 +322,17 @@ class RayCaster:
         """Bare Embree first-hit distances against the static set only (benchmark baseline)."""
         return self._static.cast(_rays(origins, directions))[0]
 
+    def cast_static_rays(self, rays: NDArray[np.float32]) -> tuple[F32, NDArray[np.int64]]:
+        """(t, static triangle index) of the first static hit of packed (N, 6) float32 rays
+        (``inf``, -1 on a miss); cheap (no hit attributes)."""
+        t, prim, _ = self._static.cast(rays)
+        return t, prim
+
     def first_hit_static(self, origins: NDArray, directions: NDArray
                          ) -> tuple[F32, NDArray[np.int32]]:
         """(t, geom id) of the first static hit (``inf``, -1 on a miss); cheap (no normals)."""
         rays = _rays(origins, directions)
-        t, prim, _ = self._static.cast(rays)
+        t, prim = self.cast_static_rays(rays)
         geom = np.full(rays.shape[0], -1, np.int32)
         ok = prim >= 0
         geom[ok] = self._static.tris.geom[prim[ok]]

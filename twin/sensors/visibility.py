@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from twin.sensors import kernels
 from twin.sensors.geometry import TriangleSet
 from twin.sensors.raycast import RayCaster
 
@@ -73,28 +74,6 @@ class VisibilityBake:
         return np.unpackbits(self.bits[vertex_ids], axis=1, count=d).astype(bool)
 
 
-def _ray_origins(points: NDArray, normals: NDArray, cosines: NDArray) -> NDArray:
-    side = np.where(cosines > 0, 1.0, -1.0)
-    return points + RAY_OFFSET_M * side[..., None] * normals
-
-
-def _escape_bits(caster: RayCaster, origins: NDArray, dirs: NDArray,
-                 ground_geoms: NDArray[np.int32], *, moving_only: bool = False
-                 ) -> NDArray[np.bool_]:
-    """vis for rays: sky side escapes; ground side escapes or first meets ground geometry."""
-    out = np.empty(dirs.shape[0], dtype=bool)
-    for s in range(0, dirs.shape[0], _CHUNK_RAYS):
-        o, d = origins[s:s + _CHUNK_RAYS], dirs[s:s + _CHUNK_RAYS]
-        if moving_only:
-            out[s:s + _CHUNK_RAYS] = ~caster.occluded(o, d, include_static=False)
-            continue
-        t, geom = caster.first_hit_static(o, d)
-        miss = ~np.isfinite(t)
-        ground = np.isin(geom, ground_geoms) & (d[:, 2] <= 0)
-        out[s:s + _CHUNK_RAYS] = miss | ground
-    return out
-
-
 def bake_visibility(caster: RayCaster, tris: TriangleSet, *, ground_geoms: Collection[int],
                     two_sided_tris: NDArray[np.bool_] | None = None,
                     n_directions: int = DEFAULT_DIRECTIONS) -> VisibilityBake:
@@ -110,7 +89,9 @@ def bake_visibility(caster: RayCaster, tris: TriangleSet, *, ground_geoms: Colle
         if np.shape(two_sided_tris) != (tris.n_triangles,):
             raise ValueError(f"two_sided_tris must have shape ({tris.n_triangles},)")
         two[np.unique(tris.faces[np.asarray(two_sided_tris, bool)])] = True
-    ground = np.array(sorted(int(g) for g in ground_geoms), dtype=np.int32)
+    ground = np.zeros(int(tris.geom.max(initial=-1)) + 1, dtype=bool)
+    known = [int(g) for g in ground_geoms if 0 <= int(g) < ground.size]
+    ground[known] = True
     p = tris.vertices.astype(np.float64)
     n = tris.vertex_normals.astype(np.float64)
     bits = np.zeros((nv, (n_directions + 7) // 8), dtype=np.uint8)
@@ -118,13 +99,10 @@ def bake_visibility(caster: RayCaster, tris: TriangleSet, *, ground_geoms: Colle
     for s in range(0, nv, per):
         sl = slice(s, min(nv, s + per))
         cos = n[sl] @ dirs.T
-        need = (cos > 0) | (two[sl, None] & (cos < 0))
-        vi, di = np.nonzero(need)
-        vis = np.zeros(cos.shape, dtype=bool)
+        rays, vi, di = kernels.hemisphere_rays(cos, p[sl], n[sl], two[sl], dirs, RAY_OFFSET_M)
         if vi.size:
-            origins = _ray_origins(p[sl][vi], n[sl][vi], cos[vi, di])
-            vis[vi, di] = _escape_bits(caster, origins, dirs[di], ground)
-        bits[sl] = np.packbits(vis, axis=1)
+            _, prim = caster.cast_static_rays(rays)
+            kernels.set_escape_bits(vi, di, prim, tris.geom, ground, dirs[:, 2], bits[sl])
     return VisibilityBake(dirs, bits, two)
 
 
@@ -196,11 +174,10 @@ def moving_occlusion_ratios(bake: VisibilityBake, tris: TriangleSet, caster: Ray
         cos = normals @ dirs.T
         # one-sided vertices only need their +n hemisphere
         vis &= (cos > 0) | bake.two_sided[ids, None]
-        vi, di = np.nonzero(vis)
+        rays, vi, di = kernels.hemisphere_rays(cos, p, normals, bake.two_sided[ids], dirs,
+                                               RAY_OFFSET_M, mask=vis)
         if vi.size:
-            origins = _ray_origins(p[vi], normals[vi], cos[vi, di])
-            blocked[vi, di] = ~_escape_bits(caster, origins, dirs[di], np.zeros(0, np.int32),
-                                            moving_only=True)
+            blocked[vi, di] = caster.occluded_rays(rays, include_static=False)
     w = np.asarray(sky_weight, dtype=np.float64)[sub]
     s_all, g_all = _fractions(vis, normals, dirs, w)
     s_left, g_left = _fractions(vis & ~blocked, normals, dirs, w)
