@@ -5,13 +5,17 @@ viewer-facing normals, the sun's cosines, the baked sky/ground visibility interp
 hit, the geometric terms of :mod:`twin.sensors.illumination` and their product with each
 surface's coefficient table. As whole-array NumPy passes they cost several times the primary
 cast itself (each pass reads and writes every pixel); here each is one loop over the rays
-that keeps a pixel's values in registers. The formulas are documented where they are used
-(:mod:`twin.sensors.raycast`, :mod:`twin.sensors.renderer`); the functions below only compute
-them, in float64 internally, stored as float32.
+that keeps a pixel's values in registers. The same holds for the visibility bake's rays
+(:mod:`twin.sensors.visibility`) and the pixel noise (:mod:`twin.sensors.noise`). The
+formulas are documented where they are used; the functions below only compute them, in
+float64 internally and stored as float32, except the shading, which accumulates in float32
+like the BLAS product it replaced.
 
-Every kernel is deterministic: rays are independent and each output element is written by
-exactly one iteration. ``cache=True`` keeps the compiled code in ``__pycache__`` so only the
-first process on a machine pays the compilation (a few seconds).
+Every kernel is deterministic: serial loops, no random numbers of their own (the noise
+kernels take the uniforms and Gaussians that NumPy drew). ``cache=True`` keeps the compiled
+code in ``__pycache__`` so only the first process on a machine pays the compilation (a few
+seconds). Large outputs are allocated by the Python wrappers with NumPy (see
+CONTRIBUTING.md, "Compiled loops").
 
 The kernels are serial and release the GIL. Numba's parallel loops were measured and left
 out: on 2 cores its fork- and thread-safe ``workqueue`` layer gained nothing (a 150 µs launch
