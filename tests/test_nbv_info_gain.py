@@ -190,7 +190,7 @@ def test_the_traversal_enters_every_voxel_a_dense_sampling_of_the_ray_meets() ->
     """Brute force: 2000 samples per voxel along random rays give the voxels in order; the
     exact traversal holds exactly those (a voxel clipped by less than 1/2000 of an edge may
     be missed by the samples only), each one a face neighbour of the one before."""
-    from algorithms.nbv._gain_kernels import traverse_voxels
+    from algorithms.motion._voxel_traversal import traverse_voxels
     from algorithms.nbv.info_gain import max_voxels_per_ray
 
     rng = np.random.default_rng(3)

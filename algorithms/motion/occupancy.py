@@ -9,9 +9,10 @@ keeps the same measurement model on a flat voxel hash (no octree):
   base frame, and the sensor origin): the voxel of every endpoint gets a *hit*; with
   ``carve_free=True`` every voxel a ray crosses before its endpoint gets a *miss*, found by
   an exact 3-D voxel traversal (Amanatides and Woo 1987), compiled with numba
-  (:mod:`algorithms.motion._occupancy_kernels`; a vectorised numpy reference visits the same
-  voxels). Within one scan a voxel is updated once, and a hit wins over a miss (as in
-  OctoMap);
+  (:mod:`algorithms.motion._voxel_traversal`, the project's one traversal, which the
+  information gain of :mod:`algorithms.nbv.info_gain` walks too; a vectorised numpy
+  reference visits the same voxels). Within one scan a voxel is updated once, and a hit
+  wins over a miss (as in OctoMap);
 - each voxel holds a clamped log-odds occupancy: + log(p_hit / (1 - p_hit)) per hit,
   + log(p_miss / (1 - p_miss)) per miss, clamped to the logits of [p_min, p_max]; it is
   occupied when the log-odds exceeds logit(p_occupied). Defaults are OctoMap's (0.7, 0.4,
@@ -165,11 +166,11 @@ class OccupancyMap:
     ) -> IntArray:
         """Keys of the voxels the segments origin -> ends[r] cross, start voxel included,
         ray after ray: the compiled traversal
-        (:func:`algorithms.motion._occupancy_kernels.traverse_keys`), which visits exactly the
+        (:func:`algorithms.motion._voxel_traversal.traverse_keys`), which visits exactly the
         voxels of :meth:`_traverse_numpy` (the same arithmetic, one ray at a time). With
         ``dedupe`` a voxel is recorded once where the scan's voxel box is small enough (up
         to :data:`_DEDUPE_MAX_CELLS` cells); the keys are not sorted."""
-        from algorithms.motion._occupancy_kernels import traverse_keys
+        from algorithms.motion._voxel_traversal import traverse_keys
 
         return traverse_keys(
             np.ascontiguousarray(origin, dtype=np.float64),
@@ -344,6 +345,27 @@ class OccupancyMap:
         pos = np.minimum(np.searchsorted(self._keys, keys), self._keys.size - 1)
         known = self._keys[pos] == keys
         values[known] = self._logodds[pos[known]]
+        return values, known
+
+    def dense_window(
+        self, lo_index: ArrayLike, shape: tuple[int, int, int]
+    ) -> tuple[FloatArray, BoolArray]:
+        """The voxels with indices ``lo_index`` (3,) … ``lo_index + shape - 1`` as dense
+        arrays of ``shape``: the clamped log-odds (0 where never observed) and whether each
+        was observed; :meth:`log_odds` of every voxel centre in the box, in one pass over
+        the map (for kernels that look voxels up by index)."""
+        lo = np.asarray(lo_index, dtype=np.int64).reshape(3)
+        dims = np.asarray(shape, dtype=np.int64).reshape(3)
+        if np.any(dims < 1):
+            raise ValueError(f"shape = {shape}; allowed: three sizes >= 1 [voxels]")
+        values = np.zeros(tuple(int(x) for x in dims))
+        known = np.zeros(values.shape, dtype=bool)
+        if self._keys.size:
+            rel = self._unpack(self._keys) - lo
+            inside = np.all((rel >= 0) & (rel < dims), axis=1)
+            i, j, k = rel[inside].T
+            values[i, j, k] = self._logodds[inside]
+            known[i, j, k] = True
         return values, known
 
     def probability(self, points: ArrayLike) -> FloatArray:

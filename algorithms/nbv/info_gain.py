@@ -137,10 +137,11 @@ def cast_rays(
     ``roi_min_m``/``roi_max_m`` (3,) bound the region whose voxels count.
 
     The voxels are found by an exact traversal
-    (:func:`algorithms.nbv._gain_kernels.traverse_voxels`, compiled): every voxel a ray
+    (:func:`algorithms.motion._voxel_traversal.traverse_voxels`, the project's one
+    traversal, compiled): every voxel a ray
     enters before ``max_range_m``, the camera's own voxel excluded, then looked up in the map
     (:meth:`OccupancyMap.log_odds`) in one call for all rays."""
-    from algorithms.nbv._gain_kernels import traverse_voxels
+    from algorithms.motion._voxel_traversal import traverse_voxels
 
     d = np.ascontiguousarray(directions, dtype=np.float64).reshape(-1, 3)
     o = np.asarray(origin_m, dtype=np.float64)
@@ -250,8 +251,11 @@ def information_gains(
     prev_ok = (first == 0) | prev_free | ~known_before
     is_occ = has & ~is_op & prev_ok
     rays_per_view = n_rays // n_views
-    f_occ = per_view(is_occ) / rays_per_view
-    f_op = per_view(is_op) / rays_per_view
+    return _area_factor_gains(per_view(is_occ) / rays_per_view, per_view(is_op) / rays_per_view)
+
+
+def _area_factor_gains(f_occ: NDArray, f_op: NDArray) -> NDArray[np.float64]:
+    """Vasquez-Gomez's area factor F(f_occ; 0.2) + F(f_op; 0.8) per view (fractions (V,))."""
     return np.array(
         [
             _area_factor_curve(float(a), AREA_FACTOR_OCCUPIED)
@@ -270,8 +274,174 @@ def information_gain(
 
 
 VIEWS_PER_CAST = 16
-"""Views whose rays are traversed in one call (bounds the arrays to some 10 MB at the
-default ray grid)."""
+"""Views whose rays the numpy reference (:func:`cast_rays`) traverses in one call (bounds its
+arrays to some 10 MB at the default ray grid)."""
+MAX_WINDOW_CELLS = 1 << 23
+"""Largest dense map window (cells, some 17 bytes each) the compiled gain kernel reads; a
+larger one (a fine voxel over a wide scene) falls back to the numpy reference."""
+GAIN_METHODS = ("compiled", "numpy")
+"""How :func:`view_gain_table` evaluates: one compiled walk per ray that yields every
+family's terms (:func:`algorithms.nbv._gain_kernels.ray_gain_terms`), or the numpy
+reference (:func:`cast_rays` + :func:`information_gains`, one family at a time)."""
+
+
+def _ray_fan(
+    poses: NDArray[np.float64], grid: RayGrid
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Origins and unit directions (V·R, 3) of the rays of cameras ``poses`` (V, 4, 4),
+    view after view."""
+    cam_dirs = grid.directions_cam()
+    dirs = np.einsum("vij,rj->vri", poses[:, :3, :3], cam_dirs).reshape(-1, 3)
+    origins = np.repeat(poses[:, :3, 3], len(cam_dirs), axis=0)
+    return np.ascontiguousarray(origins), np.ascontiguousarray(dirs)
+
+
+def _cut_box(
+    occupancy: OccupancyMap, lo: NDArray[np.float64], hi: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The box beyond which a ray meets nothing that counts, occludes or ends it: the region
+    of interest and every occupied voxel, grown by one voxel [m]."""
+    occ = occupancy.occupied_centers()
+    half = 0.5 * occupancy.voxel_m
+    box_lo = np.minimum(lo, occ.min(axis=0) - half) if len(occ) else lo
+    box_hi = np.maximum(hi, occ.max(axis=0) + half) if len(occ) else hi
+    return box_lo - occupancy.voxel_m, box_hi + occupancy.voxel_m
+
+
+def _gains_from_terms(family: str, terms: NDArray[np.float64], n_views: int) -> NDArray[np.float64]:
+    """The ``family`` gain of each of ``n_views`` views from the per-ray terms of
+    :func:`~algorithms.nbv._gain_kernels.ray_gain_terms` (rays view after view)."""
+    from algorithms.nbv import _gain_kernels as k
+
+    def per_view(column: int) -> NDArray[np.float64]:
+        return np.asarray(terms[:, column].reshape(n_views, -1).sum(axis=1), dtype=np.float64)
+
+    column = {
+        "occlusion_aware": k.T_OCCLUSION,
+        "unobserved_voxel": k.T_UNKNOWN,
+        "rear_side_voxel": k.T_REAR_VOXELS,
+        "rear_side_entropy": k.T_REAR_ENTROPY,
+        "proximity_count": k.T_PROXIMITY,
+    }
+    if family in column:
+        return per_view(column[family])
+    if family == "average_entropy":
+        n = per_view(k.T_COUNTED)
+        return np.divide(per_view(k.T_ENTROPY), n, out=np.zeros(n_views), where=n > 0)
+    cls = terms[:, k.T_AREA_CLASS].reshape(n_views, -1)
+    f_occ = (cls == k.AREA_OCCUPIED).sum(axis=1) / cls.shape[1]
+    f_op = (cls == k.AREA_OCCPLANE).sum(axis=1) / cls.shape[1]
+    return _area_factor_gains(f_occ, f_op)
+
+
+def _compiled_table(
+    families: tuple[str, ...],
+    occupancy: OccupancyMap,
+    poses: NDArray[np.float64],
+    grid: RayGrid,
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    proximity_m: float,
+) -> dict[str, NDArray[np.float64]] | None:
+    """:func:`view_gain_table` by the compiled kernel; None where the map window that holds
+    every ray would exceed :data:`MAX_WINDOW_CELLS`."""
+    from algorithms.nbv._gain_kernels import near_surface_distance, ray_gain_terms
+
+    v = occupancy.voxel_m
+    box_lo, box_hi = _cut_box(occupancy, lo, hi)
+    origins, dirs = _ray_fan(poses, grid)
+    reach = np.minimum(grid.max_range_m, box_exit_m(origins, dirs, box_lo, box_hi))
+    # every voxel a ray enters lies in the box of the origins and the cut box (a ray is cut
+    # where it leaves that box), give or take one voxel of rounding
+    w_lo = np.floor(np.minimum(origins.min(axis=0), box_lo) / v).astype(np.int64) - 1
+    w_hi = np.floor(np.maximum(origins.max(axis=0), box_hi) / v).astype(np.int64) + 1
+    shape = w_hi - w_lo + 1
+    if int(np.prod(shape)) > MAX_WINDOW_CELLS:
+        return None
+    dims = (int(shape[0]), int(shape[1]), int(shape[2]))
+    log_odds, known = occupancy.dense_window(w_lo, dims)
+    distance = near_surface_distance(
+        np.ascontiguousarray(occupancy.occupied_voxels() - w_lo), shape, v, float(proximity_m)
+    )
+    terms = ray_gain_terms(
+        origins,
+        dirs,
+        reach,
+        v,
+        w_lo,
+        log_odds,
+        known,
+        distance,
+        lo,
+        hi,
+        occupancy.occupied_log_odds,
+        float(proximity_m),
+    )
+    return {f: _gains_from_terms(f, terms, len(poses)) for f in families}
+
+
+def _numpy_table(
+    families: tuple[str, ...],
+    occupancy: OccupancyMap,
+    poses: NDArray[np.float64],
+    grid: RayGrid,
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    proximity_m: float,
+) -> dict[str, NDArray[np.float64]]:
+    """:func:`view_gain_table` by the numpy reference, :data:`VIEWS_PER_CAST` views per
+    traversal."""
+    box_lo, box_hi = _cut_box(occupancy, lo, hi)
+    out = {f: np.zeros(len(poses)) for f in families}
+    for s in range(0, len(poses), VIEWS_PER_CAST):
+        chunk = poses[s : s + VIEWS_PER_CAST]
+        origins, dirs = _ray_fan(chunk, grid)
+        reach = np.minimum(grid.max_range_m, box_exit_m(origins, dirs, box_lo, box_hi))
+        rays = cast_rays(occupancy, origins, dirs, reach, lo, hi)
+        for f in families:
+            out[f][s : s + len(chunk)] = information_gains(
+                f, rays, occupancy, proximity_m, len(chunk)
+            )
+    return out
+
+
+def view_gain_table(
+    families: tuple[str, ...] | list[str],
+    occupancy: OccupancyMap,
+    base_T_cams: NDArray,
+    grid: RayGrid,
+    roi_min_m: NDArray,
+    roi_max_m: NDArray,
+    proximity_m: float,
+    method: str = "compiled",
+) -> dict[str, NDArray[np.float64]]:
+    """The gain of each family in ``families`` for cameras at ``base_T_cams`` (V, 4, 4)
+    over ``occupancy``: ``{family: (V,)}``, all from one walk of each ray (``method``
+    "compiled", :data:`GAIN_METHODS`). Beyond the box of the region of interest and every
+    occupied voxel a ray meets nothing that counts, occludes or ends it: it is cut there
+    (the gains are those of the whole ray).
+
+    The compiled kernel and the numpy reference walk the same voxels (the same traversal
+    arithmetic) and agree exactly on the counting families (unobserved and rear-side voxels,
+    the area factor's ray classes); the float families differ by rounding only (p = 1 / (1 +
+    e^-l) and h(p) by libm against numpy's exp/log, and the sums in another order), a
+    relative 1e-12 at most (``tests/test_nbv_info_gain.py``)."""
+    bad = [f for f in families if f not in GAIN_FAMILIES]
+    if bad:
+        raise ValueError(f"information gain families {bad}: allowed {GAIN_FAMILIES}")
+    if method not in GAIN_METHODS:
+        raise ValueError(f"method = {method!r}; allowed: {', '.join(GAIN_METHODS)}")
+    poses = np.asarray(base_T_cams, dtype=np.float64).reshape(-1, 4, 4)
+    lo = np.ascontiguousarray(roi_min_m, dtype=np.float64)
+    hi = np.ascontiguousarray(roi_max_m, dtype=np.float64)
+    fams = tuple(families)
+    if len(poses) == 0:
+        return {f: np.zeros(0) for f in fams}
+    if method == "compiled":
+        table = _compiled_table(fams, occupancy, poses, grid, lo, hi, proximity_m)
+        if table is not None:
+            return table
+    return _numpy_table(fams, occupancy, poses, grid, lo, hi, proximity_m)
 
 
 def view_gains(
@@ -282,30 +452,13 @@ def view_gains(
     roi_min_m: NDArray,
     roi_max_m: NDArray,
     proximity_m: float,
+    method: str = "compiled",
 ) -> NDArray[np.float64]:
-    """The ``family`` gain of cameras at ``base_T_cams`` (V, 4, 4) over ``occupancy`` (V,),
-    :data:`VIEWS_PER_CAST` views per traversal."""
-    poses = np.asarray(base_T_cams, dtype=np.float64).reshape(-1, 4, 4)
-    cam_dirs = grid.directions_cam()
-    lo, hi = np.asarray(roi_min_m, np.float64), np.asarray(roi_max_m, np.float64)
-    # beyond the box of the region of interest and every occupied voxel a ray meets nothing
-    # that counts, occludes or ends it: cut it there (the gains are those of the whole ray)
-    occ = occupancy.occupied_centers()
-    half = 0.5 * occupancy.voxel_m
-    box_lo = np.minimum(lo, occ.min(axis=0) - half) if len(occ) else lo
-    box_hi = np.maximum(hi, occ.max(axis=0) + half) if len(occ) else hi
-    box_lo, box_hi = box_lo - occupancy.voxel_m, box_hi + occupancy.voxel_m
-    out = np.zeros(len(poses))
-    for s in range(0, len(poses), VIEWS_PER_CAST):
-        chunk = poses[s : s + VIEWS_PER_CAST]
-        dirs = np.einsum("vij,rj->vri", chunk[:, :3, :3], cam_dirs).reshape(-1, 3)
-        origins = np.repeat(chunk[:, :3, 3], len(cam_dirs), axis=0)
-        reach = np.minimum(grid.max_range_m, box_exit_m(origins, dirs, box_lo, box_hi))
-        rays = cast_rays(occupancy, origins, dirs, reach, lo, hi)
-        out[s : s + len(chunk)] = information_gains(
-            family, rays, occupancy, proximity_m, len(chunk)
-        )
-    return out
+    """The ``family`` gain of cameras at ``base_T_cams`` (V, 4, 4) over ``occupancy`` (V,)
+    (:func:`view_gain_table`)."""
+    return view_gain_table(
+        (family,), occupancy, base_T_cams, grid, roi_min_m, roi_max_m, proximity_m, method
+    )[family]
 
 
 def view_gain(
