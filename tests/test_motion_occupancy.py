@@ -249,3 +249,50 @@ def test_state_of_keys_matches_state() -> None:
     q = rng.uniform(-1.5, 1.5, (3000, 3))
     np.testing.assert_array_equal(m.state_of_keys(m.keys(q)), m.state(q))
     assert set(np.unique(m.state(q))) == {UNKNOWN, FREE, OCCUPIED}
+
+
+def test_the_one_traversal_crosses_edges_and_corners_lowest_axis_first() -> None:
+    """Hand-made rays on a 1 m grid through a voxel edge and a corner: a tie between axes
+    steps the lowest axis first, so the walk stays face-connected; both stopping rules (a
+    segment's end voxel, a ray's range) give the voxels traced by hand."""
+    from algorithms.motion._voxel_traversal import traverse_keys, traverse_voxels
+
+    m = OccupancyMap(1.0)
+    o = np.array([0.5, 0.5, 0.5])
+    edge = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (2, 1, 0), (2, 2, 0)]  # along (1, 1, 0)
+    corner = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (1, 1, 1), (2, 1, 1), (2, 2, 1), (2, 2, 2)]
+    for direction, expected in (((1.0, 1.0, 0.0), edge), ((1.0, 1.0, 1.0), corner)):
+        d = np.array(direction) / np.linalg.norm(direction)
+        end = np.array(expected[-1]) + 0.5
+        keys = traverse_keys(o, end[None, :], np.ones(1, bool), 1.0, 0)
+        assert [tuple(x) for x in m._unpack(keys)] == expected
+        # the range ends inside the last voxel: between its entry and the next boundary
+        reach = np.linalg.norm(end - o)
+        centres, count = traverse_voxels(o[None, :], d[None, :], 1.0, np.array([reach]), 16)
+        got = np.floor(centres[0, : count[0]]).astype(int)
+        assert [tuple(x) for x in got] == expected[1:]
+
+
+def test_both_stopping_rules_of_the_traversal_visit_the_same_voxels() -> None:
+    """Random segments walked as segments (the occupancy map: exactly |Δi| steps an axis)
+    and as unit rays cut at their length (the information gain): the same voxels, the
+    start voxel aside, wherever the end lies more than 1e-9 m from a voxel face (there the
+    two rules legitimately differ: t < range against the end point's floor)."""
+    from algorithms.motion._voxel_traversal import traverse_keys, traverse_voxels
+
+    rng = np.random.default_rng(2)
+    v = 0.02
+    origin = rng.uniform(-0.3, 0.3, 3)
+    ends = origin + rng.uniform(-0.6, 0.6, (500, 3))
+    frac = ends / v - np.floor(ends / v)
+    ends = ends[np.all(np.minimum(frac, 1 - frac) * v > 1e-9, axis=1)]
+    length = np.linalg.norm(ends - origin, axis=1)
+    dirs = (ends - origin) / length[:, None]
+    centres, count = traverse_voxels(
+        np.repeat(origin[None, :], len(ends), axis=0), dirs, v, length, 200
+    )
+    m = OccupancyMap(v)
+    for r in range(len(ends)):
+        keys = traverse_keys(origin, ends[r : r + 1], np.ones(1, bool), v, 0)
+        assert m._unpack(keys)[1:].tolist() == m.voxel_index(centres[r, : count[r]]).tolist()
+    assert len(ends) > 450 and count.sum() > 20 * len(ends)

@@ -217,3 +217,73 @@ def test_the_traversal_enters_every_voxel_a_dense_sampling_of_the_ray_meets() ->
         assert len(exact) - len(sampled) <= 1  # the samples may miss a corner voxel at most
         pos = [next(i for i, e in enumerate(exact) if np.array_equal(e, x)) for x in sampled]
         assert pos == sorted(pos)  # in the ray's order
+
+
+def _scanned_blob() -> tuple[OccupancyMap, np.ndarray, np.ndarray, np.ndarray]:
+    """A 2 cm map of a noisy ellipsoid "plant" scanned from four sides (free space carved,
+    hits on its surface, unknown behind it), the plant's box, and 40 cameras on a view
+    sphere about it looking at its centre."""
+    from algorithms.nbv.bench_steps import view_sphere_candidates
+
+    rng = np.random.default_rng(5)
+    centre = np.array([0.6, 0.05, 0.25])
+    u = rng.normal(size=(6000, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    surface = centre + u * np.array([0.12, 0.09, 0.16]) * rng.uniform(0.9, 1.1, (6000, 1))
+    m = OccupancyMap(0.02)
+    for az in (0.0, 1.3, 2.9, 4.4):
+        origin = centre + 0.55 * np.array([np.cos(az), np.sin(az), 0.6])
+        facing = (surface - centre) @ (origin - centre) > 0
+        m.integrate(surface[facing], origin)
+    views = view_sphere_candidates(centre, 0.5, 40)
+    poses = np.array([vp.pose for vp in views])
+    return m, surface.min(axis=0) - 0.05, surface.max(axis=0) + 0.05, poses
+
+
+def test_the_compiled_gains_match_the_numpy_reference_on_a_scanned_map() -> None:
+    """Every family, the compiled one-walk kernel against the numpy reference (cast_rays +
+    information_gains) on the same rays: the counting families (unobserved and rear-side
+    voxels, the area factor's ray shares) exactly; the float families to a relative 1e-12
+    (the same products and sums, but p and h(p) by libm against numpy's exp/log, and the
+    sums in another order: a few ulp per term over some 10^4 terms)."""
+    from algorithms.nbv.info_gain import view_gain_table
+
+    m, lo, hi, poses = _scanned_blob()
+    assert 100 < m.n_occupied < m.n_known
+    rays = RayGrid(nx=12, ny=8)
+    fast = view_gain_table(GAIN_FAMILIES, m, poses, rays, lo, hi, 0.06)
+    ref = view_gain_table(GAIN_FAMILIES, m, poses, rays, lo, hi, 0.06, method="numpy")
+    for family in ("unobserved_voxel", "rear_side_voxel", "area_factor"):
+        np.testing.assert_array_equal(fast[family], ref[family], err_msg=family)
+    for family in ("occlusion_aware", "rear_side_entropy", "proximity_count", "average_entropy"):
+        np.testing.assert_allclose(fast[family], ref[family], rtol=1e-12, err_msg=family)
+    for family in GAIN_FAMILIES:  # the views differ: the comparison is not between zeros
+        assert np.ptp(ref[family]) > 0, family
+    assert fast["rear_side_voxel"].max() > 0 and fast["proximity_count"].max() > 0
+
+
+def test_the_near_surface_distance_field_is_the_exact_cube_distance() -> None:
+    """The dense dilation of the gain kernel against the map's exact distance query
+    (k-d tree + cube test) at every voxel centre of a window: equal below d_max (to
+    rounding: both are v · ‖max(|Δi| − ½, 0)‖, one from integer offsets), inf beyond."""
+    from algorithms.nbv._gain_kernels import near_surface_distance
+
+    m, lo, hi, _ = _scanned_blob()
+    w_lo = np.floor(lo / m.voxel_m).astype(np.int64)
+    shape = np.floor(hi / m.voxel_m).astype(np.int64) - w_lo + 1
+    field = near_surface_distance(m.occupied_voxels() - w_lo, shape, m.voxel_m, 0.06)
+    idx = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), -1).reshape(-1, 3)
+    exact = m.distance_to_occupied(m.voxel_center(idx + w_lo))
+    near = exact < 0.06 - 1e-12
+    np.testing.assert_allclose(field.reshape(-1)[near], exact[near], rtol=1e-12, atol=1e-15)
+    assert np.all(np.isinf(field.reshape(-1)[exact >= 0.06 + 1e-12]))
+    assert near.sum() > 1000 and np.count_nonzero(field == 0) == m.n_occupied
+
+
+def test_the_dense_window_is_the_log_odds_of_every_voxel_in_it(grid: OccupancyMap) -> None:
+    values, known = grid.dense_window(np.array([-1, -1, 0]), (6, 3, 1))
+    idx = np.stack(np.meshgrid(np.arange(6), np.arange(3), [0], indexing="ij"), -1)
+    lo_ref, known_ref = grid.log_odds(grid.voxel_center(idx.reshape(-1, 3) + np.array([-1, -1, 0])))
+    np.testing.assert_array_equal(values.reshape(-1), lo_ref)
+    np.testing.assert_array_equal(known.reshape(-1), known_ref)
+    assert known.sum() == 4
