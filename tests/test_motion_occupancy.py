@@ -122,7 +122,13 @@ def test_inflation_grows_by_the_right_number_of_voxels(radius_voxels: float, exp
     assert int(m.is_occupied(_grid(4, v)).sum()) == expected
 
 
-def test_distance_and_sphere_queries_match_brute_force() -> None:
+@pytest.mark.parametrize("grid_cells", [1 << 26, 1])
+def test_distance_and_sphere_queries_match_brute_force(grid_cells: int, monkeypatch) -> None:
+    """Both sphere tests (the compiled one over a dense grid of the occupied voxels and, with
+    a 1-cell limit, the k-d tree) against brute force over every occupied cube."""
+    from algorithms.motion import occupancy
+
+    monkeypatch.setattr(occupancy, "_SPHERE_GRID_MAX_CELLS", grid_cells)
     rng = np.random.default_rng(4)
     v = 0.05
     m = OccupancyMap(v, inflation_radius_m=0.03)
@@ -134,6 +140,10 @@ def test_distance_and_sphere_queries_match_brute_force() -> None:
     radii = rng.uniform(0.0, 0.1, 800)
     np.testing.assert_array_equal(m.spheres_in_collision(q, radii), exact <= radii + 0.03)
     assert m.any_collision(q, radii) == bool(np.any(exact <= radii + 0.03))
+    clear = exact > radii + 0.03
+    assert not m.any_collision(q[clear], radii[clear]) and 0 < clear.sum() < len(q)
+    for s in np.flatnonzero(~clear)[:50]:  # one sphere that touches among clear ones
+        assert m.any_collision(np.vstack([q[clear][:20], q[s]]), np.r_[radii[clear][:20], radii[s]])
     far = np.array([[5.0, 5.0, 5.0]])
     assert not m.any_collision(far, 0.1)
     assert OccupancyMap(v).distance_to_occupied(far)[0] == np.inf

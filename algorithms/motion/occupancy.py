@@ -51,6 +51,9 @@ _MASK = (1 << _BITS) - 1
 _RAY_CHUNK = 50_000
 TRAVERSALS = ("compiled", "numpy")
 """The voxel traversals :class:`OccupancyMap` offers (identical results)."""
+_SPHERE_GRID_MAX_CELLS = 1 << 26
+"""Largest box of the occupied voxels (cells, one byte each) the compiled sphere test grids;
+a larger one is tested through the k-d tree."""
 _DEDUPE_MAX_CELLS = 1 << 22
 """Largest voxel box (cells) over which the compiled traversal records each voxel once (a
 4 MB bitmap); larger scans record every visit and are made unique by sorting."""
@@ -126,6 +129,8 @@ class OccupancyMap:
         self._logodds: FloatArray = np.empty(0, dtype=np.float64)
         self._tree: cKDTree | None = None
         self._occ_index: IntArray | None = None
+        self._occ_grid: tuple[BoolArray, IntArray] | None = None
+        self._n_occupied: int | None = None
 
     # ----------------------------------------------------------------- voxel indexing
     def voxel_index(self, points: ArrayLike) -> IntArray:
@@ -290,6 +295,8 @@ class OccupancyMap:
         self._keys, self._logodds = keys, vals
         self._tree = None
         self._occ_index = None
+        self._occ_grid = None
+        self._n_occupied = None
 
     # ----------------------------------------------------------------- state queries
     @property
@@ -299,7 +306,10 @@ class OccupancyMap:
 
     @property
     def n_occupied(self) -> int:
-        return int(np.count_nonzero(self._logodds > self._l_occ))
+        """Number of occupied voxels (counted once per map state)."""
+        if self._n_occupied is None:
+            self._n_occupied = int(np.count_nonzero(self._logodds > self._l_occ))
+        return self._n_occupied
 
     def occupied_voxels(self) -> IntArray:
         """Integer indices (K, 3) of the occupied voxels, sorted by key."""
@@ -420,15 +430,57 @@ class OccupancyMap:
         cand = tree.query_ball_point(p, upper + h * math.sqrt(3.0) + 1e-12)
         return self._cube_distance(p, list(cand))
 
+    def _occupied_grid(self) -> tuple[BoolArray, IntArray] | None:
+        """A dense grid of the occupied voxels over their box and the box's first voxel
+        index (built once per map state); None when the box exceeds
+        :data:`_SPHERE_GRID_MAX_CELLS`."""
+        if self._occ_grid is None:
+            _, occ = self._occupied_tree()
+            lo = occ.min(axis=0)
+            shape = occ.max(axis=0) - lo + 1
+            if int(np.prod(shape)) > _SPHERE_GRID_MAX_CELLS:
+                return None
+            grid = np.zeros(tuple(int(x) for x in shape), dtype=bool)
+            grid[tuple((occ - lo).T)] = True
+            self._occ_grid = (grid, lo)
+        return self._occ_grid
+
     def _sphere_test(self, centers: ArrayLike, radii_m: ArrayLike, first_only: bool) -> BoolArray:
+        """Per sphere: does it touch an occupied cube inflated by ``inflation_radius_m``? By
+        the compiled test over a dense grid of the occupied voxels
+        (:func:`algorithms.motion._sphere_kernels.spheres_touch_cubes`, every cube in reach
+        by the exact cube distance); by the k-d tree where that grid would be too large. With
+        ``first_only`` the result is complete only up to the first sphere that touches."""
         c = _points(centers, "centers")
         r = np.broadcast_to(np.asarray(radii_m, dtype=np.float64), (c.shape[0],))
         if not np.all(np.isfinite(r)) or np.any(r < 0):
             raise ValueError("radii_m must be finite and >= 0 [m]")
+        if self.n_occupied == 0 or c.shape[0] == 0:
+            return np.zeros(c.shape[0], dtype=bool)
+        reach = r + self.inflation_radius_m
+        dense = self._occupied_grid()
+        if dense is not None:
+            from algorithms.motion._sphere_kernels import spheres_touch_cubes
+
+            grid, lo = dense
+            return spheres_touch_cubes(
+                np.ascontiguousarray(c),
+                np.ascontiguousarray(reach),
+                grid,
+                lo,
+                self.voxel_m,
+                first_only,
+            )
+        return self._sphere_test_tree(c, reach, first_only)
+
+    def _sphere_test_tree(self, c: FloatArray, reach: FloatArray, first_only: bool) -> BoolArray:
+        """:meth:`_sphere_test` through the k-d tree over the occupied voxel centres: a
+        sphere whose nearest centre is within ``reach`` + v/2 certainly touches; one farther
+        than ``reach`` + v√3/2 certainly does not; the spheres between are resolved by
+        testing the cubes near them exactly."""
         tree, _ = self._occupied_tree()
         if tree is None or c.shape[0] == 0:
             return np.zeros(c.shape[0], dtype=bool)
-        reach = r + self.inflation_radius_m
         h = 0.5 * self.voxel_m
         band = h * math.sqrt(3.0)
         d, _ = tree.query(c, k=1, distance_upper_bound=float(reach.max()) + band + 1e-9)
