@@ -306,3 +306,16 @@ def test_both_stopping_rules_of_the_traversal_visit_the_same_voxels() -> None:
         keys = traverse_keys(origin, ends[r : r + 1], np.ones(1, bool), v, 0)
         assert m._unpack(keys)[1:].tolist() == m.voxel_index(centres[r, : count[r]]).tolist()
     assert len(ends) > 450 and count.sum() > 20 * len(ends)
+
+
+def test_the_compiled_sphere_test_rejects_bad_values() -> None:
+    m = OccupancyMap(1.0)
+    m.integrate(np.array([[0.5, 0.5, 0.5]]), None, carve_free=False)
+    with pytest.raises(ValueError, match="radii_m"):
+        m.any_collision(np.zeros((2, 3)), np.array([0.1, -0.1]))
+    with pytest.raises(ValueError, match="non-finite"):
+        m.any_collision(np.array([[0.5, 0.5, 0.5], [np.nan, 0, 0]]), 0.1)
+    assert m.any_collision(np.array([[2.0, 0.5, 0.5]]), 1.0)  # touching counts (exact)
+    assert not m.any_collision(np.array([[2.0001, 0.5, 0.5]]), 1.0)
+    assert not m.any_collision(np.array([[2.0, 2.0, 0.5]]), 1.4142)  # the edge: √2 away
+    assert m.any_collision(np.array([[2.0, 2.0, 0.5]]), 1.4143)

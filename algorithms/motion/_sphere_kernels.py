@@ -23,13 +23,16 @@ def spheres_touch_cubes(
     grid_lo: NDArray[np.int64],
     voxel_m: float,
     first_only: bool,
+    inflation_m: float,
 ) -> NDArray[np.bool_]:
-    """Per sphere (``centres`` (N, 3) [m], radii ``reach_m`` (N,) [m]): True where an
-    occupied cube lies within its radius (touching counts). ``occupied``: a dense grid of
-    the occupied voxels from voxel index ``grid_lo`` (3,) on (every occupied voxel of the map
-    inside it). The distance from a point c to the cube of voxel i is ‖max(|c − (i + ½) v| −
-    ½ v, 0)‖ (per axis, as :meth:`OccupancyMap._cube_distance`). With ``first_only`` the
-    walk stops at the first sphere that touches (the rest stay False)."""
+    """Per sphere (``centres`` (N, 3) [m], radii ``reach_m`` (N,) [m] grown by
+    ``inflation_m``): True where an occupied cube lies within that radius (touching counts).
+    ``occupied``: a dense grid of the occupied voxels from voxel index ``grid_lo`` (3,) on
+    (every occupied voxel of the map inside it). The distance from a point c to the cube of
+    voxel i is ‖max(|c − (i + ½) v| − ½ v, 0)‖ (per axis, as
+    :meth:`OccupancyMap._cube_distance`). With ``first_only`` the walk stops at the first
+    sphere that touches (the rest stay False). Raises ValueError for a non-finite centre or
+    a negative or non-finite radius."""
     n = centres.shape[0]
     out = np.zeros(n, np.bool_)
     v = voxel_m
@@ -37,7 +40,13 @@ def spheres_touch_cubes(
     lo = np.empty(3, np.int64)
     hi = np.empty(3, np.int64)
     for s in range(n):
-        r = reach_m[s]
+        if not (math.isfinite(reach_m[s]) and reach_m[s] >= 0.0):
+            raise ValueError("radii_m must be finite and >= 0 [m]")
+        for a in range(3):
+            if not math.isfinite(centres[s, a]):
+                raise ValueError("centers contain non-finite values; drop invalid depth first")
+    for s in range(n):
+        r = reach_m[s] + inflation_m
         empty = False
         for a in range(3):
             c = centres[s, a]

@@ -433,8 +433,10 @@ class OccupancyMap:
     def _occupied_grid(self) -> tuple[BoolArray, IntArray] | None:
         """A dense grid of the occupied voxels over their box and the box's first voxel
         index (built once per map state); None when the box exceeds
-        :data:`_SPHERE_GRID_MAX_CELLS`."""
+        :data:`_SPHERE_GRID_MAX_CELLS` or nothing is occupied."""
         if self._occ_grid is None:
+            if self.n_occupied == 0:
+                return None
             _, occ = self._occupied_tree()
             lo = occ.min(axis=0)
             shape = occ.max(axis=0) - lo + 1
@@ -451,26 +453,32 @@ class OccupancyMap:
         (:func:`algorithms.motion._sphere_kernels.spheres_touch_cubes`, every cube in reach
         by the exact cube distance); by the k-d tree where that grid would be too large. With
         ``first_only`` the result is complete only up to the first sphere that touches."""
-        c = _points(centers, "centers")
-        r = np.broadcast_to(np.asarray(radii_m, dtype=np.float64), (c.shape[0],))
-        if not np.all(np.isfinite(r)) or np.any(r < 0):
-            raise ValueError("radii_m must be finite and >= 0 [m]")
-        if self.n_occupied == 0 or c.shape[0] == 0:
-            return np.zeros(c.shape[0], dtype=bool)
-        reach = r + self.inflation_radius_m
-        dense = self._occupied_grid()
-        if dense is not None:
+        c = np.asarray(centers, dtype=np.float64)
+        if c.ndim != 2 or c.shape[1] != 3:
+            c = _points(c, "centers")
+        r = np.asarray(radii_m, dtype=np.float64)
+        if r.shape != (c.shape[0],):
+            r = np.broadcast_to(r, (c.shape[0],))
+        dense = self._occupied_grid() if self.n_occupied and c.shape[0] else None
+        if dense is not None:  # the kernel checks the values
             from algorithms.motion._sphere_kernels import spheres_touch_cubes
 
             grid, lo = dense
             return spheres_touch_cubes(
                 np.ascontiguousarray(c),
-                np.ascontiguousarray(reach),
+                np.ascontiguousarray(r),
                 grid,
                 lo,
                 self.voxel_m,
                 first_only,
+                self.inflation_radius_m,
             )
+        c = _points(c, "centers")
+        if not np.all(np.isfinite(r)) or np.any(r < 0):
+            raise ValueError("radii_m must be finite and >= 0 [m]")
+        if self.n_occupied == 0 or c.shape[0] == 0:
+            return np.zeros(c.shape[0], dtype=bool)
+        reach = r + self.inflation_radius_m
         return self._sphere_test_tree(c, reach, first_only)
 
     def _sphere_test_tree(self, c: FloatArray, reach: FloatArray, first_only: bool) -> BoolArray:
