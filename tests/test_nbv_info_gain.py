@@ -287,3 +287,23 @@ def test_the_dense_window_is_the_log_odds_of_every_voxel_in_it(grid: OccupancyMa
     np.testing.assert_array_equal(values.reshape(-1), lo_ref)
     np.testing.assert_array_equal(known.reshape(-1), known_ref)
     assert known.sum() == 4
+
+
+def test_the_compiled_gains_repeat_and_fall_back_to_the_reference(monkeypatch) -> None:
+    """The compiled table twice: bit-equal (one code path). With the window limit at one cell
+    the table comes from the numpy reference: equal to ``method="numpy"`` bit for bit."""
+    from algorithms.nbv import info_gain
+    from algorithms.nbv.info_gain import view_gain_table
+
+    m, lo, hi, poses = _scanned_blob()
+    rays = RayGrid(nx=6, ny=4)
+    a = view_gain_table(GAIN_FAMILIES, m, poses[:8], rays, lo, hi, 0.06)
+    b = view_gain_table(GAIN_FAMILIES, m, poses[:8], rays, lo, hi, 0.06)
+    ref = view_gain_table(GAIN_FAMILIES, m, poses[:8], rays, lo, hi, 0.06, method="numpy")
+    monkeypatch.setattr(info_gain, "MAX_WINDOW_CELLS", 1)
+    fallback = view_gain_table(GAIN_FAMILIES, m, poses[:8], rays, lo, hi, 0.06)
+    for f in GAIN_FAMILIES:
+        np.testing.assert_array_equal(a[f], b[f])
+        np.testing.assert_array_equal(fallback[f], ref[f])
+    with pytest.raises(ValueError, match="allowed"):
+        view_gain_table(("occlusion_aware",), m, poses[:1], rays, lo, hi, 0.06, method="gpu")
