@@ -319,3 +319,27 @@ def test_the_compiled_sphere_test_rejects_bad_values() -> None:
     assert not m.any_collision(np.array([[2.0001, 0.5, 0.5]]), 1.0)
     assert not m.any_collision(np.array([[2.0, 2.0, 0.5]]), 1.4142)  # the edge: √2 away
     assert m.any_collision(np.array([[2.0, 2.0, 0.5]]), 1.4143)
+
+
+def test_scan_updates_match_a_voxel_by_voxel_reference() -> None:
+    """Six scans (carving, max range, re-observed and new voxels) against a dict that adds
+    each scan's increments voxel by voxel: the same keys, and the same log-odds bit for bit
+    (each voxel gets the same clamped sum of the same increments in the same order)."""
+    rng = np.random.default_rng(12)
+    m = OccupancyMap(0.03)
+    ref: dict[int, float] = {}
+    for _ in range(6):
+        origin, ends = _random_rays(rng, 0.03, 800)
+        m.integrate(ends, origin, max_range_m=0.8)
+        rng_m = np.linalg.norm(ends - origin, axis=1)
+        far = rng_m > 0.8
+        cut = ends.copy()
+        cut[far] = origin + (ends[far] - origin) * (0.8 / rng_m[far])[:, None]
+        hits = set(m._pack(m.voxel_index(cut[~far])).tolist())
+        free = set(m._traverse_numpy(origin, cut, far).tolist()) - hits
+        for keys, inc in ((hits, m._l_hit), (free, m._l_miss)):
+            for k in keys:
+                ref[k] = min(max(ref.get(k, 0.0) + inc, m._l_min), m._l_max)
+    assert m._keys.tolist() == sorted(ref)
+    assert m._logodds.tolist() == [ref[k] for k in sorted(ref)]
+    assert 0 < m.n_occupied < m.n_known
