@@ -206,3 +206,55 @@ def test_shortcut_keeps_the_path_valid_never_longer_and_drops_needless_vertices(
         np.linalg.norm(np.diff(short, axis=0), axis=1).sum()
         <= np.linalg.norm(np.diff(detour, axis=0), axis=1).sum() + 1e-12
     )
+
+
+def test_a_batched_motion_check_tests_the_states_ompl_tests() -> None:
+    """check_motion with states_valid: the same answer as OMPL's checkMotion, on the same
+    states bit for bit (all of them for a free motion; every state OMPL tested, for a motion
+    it rejected, is among the batches')."""
+    rng = np.random.default_rng(3)
+    tested: list[np.ndarray] = []
+    batches: list[np.ndarray] = []
+
+    def recording(q: np.ndarray) -> bool:
+        tested.append(np.array(q, dtype=np.float64))
+        return wall(q)
+
+    def batched(qs: np.ndarray) -> bool:
+        batches.append(np.array(qs, dtype=np.float64))
+        return all(wall(q) for q in qs)
+
+    ompl = JointSpacePlanner(recording, LO, HI, motion_check_resolution=0.002)
+    ours = JointSpacePlanner(wall, LO, HI, motion_check_resolution=0.002, states_valid=batched)
+    answers = []
+    for _ in range(40):
+        a = rng.uniform(-3.0, 3.0, 6)
+        while not wall(a):
+            a = rng.uniform(-3.0, 3.0, 6)
+        b = a + rng.uniform(-1.5, 1.5, 6)
+        b = np.clip(b, LO, HI)
+        tested.clear()
+        batches.clear()
+        ref = ompl.check_motion(a, b)
+        got = ours.check_motion(a, b)
+        answers.append(ref)
+        assert got == ref
+        ours_states = {s.tobytes() for batch in batches for s in batch}
+        ompl_states = {s.tobytes() for s in tested}
+        if ref:
+            assert ompl_states == ours_states
+        else:
+            assert ompl_states <= ours_states
+            assert not all(wall(s) for s in batches[-1])
+    assert any(answers) and not all(answers)  # both kinds of motion were tried
+
+
+def test_bisection_order_is_ompls_queue() -> None:
+    """The interior indices in OMPL's order: middle first, then the halves' middles."""
+    from algorithms.motion.ompl_planner import bisection_order
+
+    assert bisection_order(1) == ()
+    assert bisection_order(2) == (1,)
+    assert bisection_order(8) == (4, 2, 6, 1, 3, 5, 7)
+    for n in (3, 17, 333):
+        assert sorted(bisection_order(n)) == list(range(1, n))

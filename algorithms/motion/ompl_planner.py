@@ -14,6 +14,12 @@ indexed ``s[i]``; the validity checker is a plain Python function of a state.
 - Solutions are shortened by greedy vertex shortcutting checked by OMPL's motion validator
   (OMPL's own ``simplifySolution`` overran its time budget ten-fold), then optionally
   densified so that no segment is longer than ``interpolate_step_rad``.
+- Batched motion checks: given ``states_valid`` (all of (S, d) configurations valid?), the
+  straight motions this module checks itself (the direct start-goal segment and the
+  shortcuts) are checked in batches of the very states OMPL's ``DiscreteMotionValidator``
+  would test one by one (its segment count, its interpolation, its bisection order), so the
+  answer, and with it every path, is the same; only the per-state call overhead goes. The
+  edges RRT(-Connect) checks inside OMPL still go through ``is_valid`` state by state.
 - A time-out, an invalid start or goal, or a start or goal outside the joint limits raises
   :class:`PlanningFailure` (a ``ValueError``) with a ``reason``; planning never waits longer
   than ``time_limit_s`` (+ the simplification budget).
@@ -27,6 +33,7 @@ their streams.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -41,6 +48,12 @@ from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
 ValidityFn = Callable[[FloatArray], bool]
+StatesValidityFn = Callable[[FloatArray], bool]
+"""``states_valid(qs)``: True when every configuration of ``qs`` (S, d) [rad] is valid (the
+same answer as ``all(is_valid(q) for q in qs)``, computed in one batch)."""
+MOTION_BATCH_FIRST = 16
+"""States of a batched motion check evaluated in its first batch (later batches double):
+small enough that a motion which fails early costs little more than OMPL's own check."""
 
 PlannerName = Literal["rrtconnect", "rrt"]
 PLANNERS: tuple[str, ...] = get_args(PlannerName)
@@ -194,6 +207,28 @@ def validate_path(
     )
 
 
+@functools.lru_cache(maxsize=512)
+def bisection_order(n_segments: int) -> tuple[int, ...]:
+    """The indices j (1 … n-1) of the interior states of a motion cut into ``n_segments``
+    segments, in the order OMPL's ``DiscreteMotionValidator`` checks them: the middle of
+    [1, n-1] first, then the middles of the halves, breadth first (a queue)."""
+    order: list[int] = []
+    if n_segments < 2:
+        return ()
+    queue = [(1, n_segments - 1)]
+    head = 0
+    while head < len(queue):
+        lo, hi = queue[head]
+        head += 1
+        mid = (lo + hi) // 2
+        order.append(mid)
+        if lo < mid:
+            queue.append((lo, mid - 1))
+        if hi > mid:
+            queue.append((mid + 1, hi))
+    return tuple(order)
+
+
 def _as_path(waypoints: ArrayLike) -> FloatArray:
     w = np.asarray(waypoints, dtype=np.float64)
     if w.ndim != 2 or w.shape[0] < 1 or w.shape[1] < 1:
@@ -211,7 +246,9 @@ class JointSpacePlanner:
     ``planner`` is ``"rrtconnect"`` or ``"rrt"``; ``range_rad`` the planner's maximum edge
     length [rad] (``None``: OMPL's default, 20 % of the space's extent);
     ``motion_check_resolution`` the OMPL motion-check resolution as a fraction of the space's
-    extent (see the module docstring).
+    extent (see the module docstring); ``states_valid`` the batched form of ``is_valid``
+    (:data:`StatesValidityFn`) for the motions this class checks itself (the module
+    docstring; ``None``: OMPL checks them state by state).
     """
 
     def __init__(
@@ -223,6 +260,7 @@ class JointSpacePlanner:
         planner: PlannerName = "rrtconnect",
         range_rad: float | None = None,
         motion_check_resolution: float = DEFAULT_MOTION_CHECK_RESOLUTION,
+        states_valid: StatesValidityFn | None = None,
     ) -> None:
         if not callable(is_valid):
             raise ValueError("is_valid must be a callable q -> bool")
@@ -244,7 +282,10 @@ class JointSpacePlanner:
             )
         if range_rad is not None and not (math.isfinite(range_rad) and range_rad > 0):
             raise ValueError(f"range_rad = {range_rad}; allowed: None or a finite value > 0")
+        if states_valid is not None and not callable(states_valid):
+            raise ValueError("states_valid must be None or a callable qs (S, d) -> bool")
         self._is_valid = is_valid
+        self._states_valid = states_valid
         self.lower_rad = lo.copy()
         self.upper_rad = hi.copy()
         self.lower_rad.setflags(write=False)
@@ -287,6 +328,28 @@ class JointSpacePlanner:
             s[i] = float(q[i])
         return s
 
+    def check_motion(self, q_from: FloatArray, q_to: FloatArray) -> bool:
+        """OMPL's ``checkMotion`` of the straight motion ``q_from`` → ``q_to`` (d,) [rad]:
+        ``q_from`` is assumed valid, ``q_to`` and the states at ``j / n`` (j = 1 … n-1,
+        ``n`` = OMPL's ``validSegmentCount``) are checked. With ``states_valid`` the same
+        states, interpolated with OMPL's arithmetic (``from + (to - from) * t``), are checked
+        in batches in OMPL's bisection order (:data:`MOTION_BATCH_FIRST` first, then doubling),
+        stopping at the first batch with an invalid state."""
+        s0, s1 = self._state(q_from), self._state(q_to)
+        if self._states_valid is None:
+            return bool(self._si.checkMotion(s0, s1))
+        a = np.asarray(q_from, dtype=np.float64)
+        b = np.asarray(q_to, dtype=np.float64)
+        n = int(self._space.validSegmentCount(s0, s1))
+        t = np.asarray(bisection_order(n), dtype=np.float64) / float(n)
+        states = np.vstack([b[None, :], a[None, :] + (b - a)[None, :] * t[:, None]])
+        start, size = 0, MOTION_BATCH_FIRST
+        while start < states.shape[0]:
+            if not self._states_valid(states[start : start + size]):
+                return False
+            start, size = start + size, 2 * size
+        return True
+
     def _check_endpoint(self, q: ArrayLike, name: str) -> FloatArray:
         x = np.asarray(q, dtype=np.float64).reshape(-1)
         if x.shape != (self.dim,) or not np.all(np.isfinite(x)):
@@ -319,9 +382,7 @@ class JointSpacePlanner:
                 keep.extend(range(i + 1, n))
                 break
             j = n - 1
-            while j > i + 1 and not self._si.checkMotion(
-                self._state(path[i]), self._state(path[j])
-            ):
+            while j > i + 1 and not self.check_motion(path[i], path[j]):
                 j -= 1
             keep.append(j)
             i = j
@@ -366,8 +427,7 @@ class JointSpacePlanner:
                 "invalid_goal",
                 f"goal {np.round(q1, 4).tolist()} rad is in collision (is_valid returned False)",
             )
-        s0, s1 = self._state(q0), self._state(q1)
-        if try_direct and self._si.checkMotion(s0, s1):
+        if try_direct and self.check_motion(q0, q1):
             path = np.vstack([q0, q1])
             if interpolate_step_rad is not None:
                 path = densify(path, interpolate_step_rad)
@@ -381,6 +441,7 @@ class JointSpacePlanner:
             )
 
         ss = og.SimpleSetup(self._si)
+        s0, s1 = self._state(q0), self._state(q1)
         ss.setStartAndGoalStates(s0, s1)
         algo = og.RRTConnect(self._si) if self.planner == "rrtconnect" else og.RRT(self._si)
         if self.range_rad is not None:

@@ -83,6 +83,30 @@ class PlanningWorld:
         centres, radii = self.collision.arm_spheres(q, self.sphere_spacing_m)
         return not self.occupancy.any_collision(centres, radii)
 
+    def states_valid(self, qs: NDArray) -> bool:
+        """:meth:`is_valid` of every configuration of ``qs`` (S, 6) [rad], the occupancy part
+        batched: the self/static collision and the arm's spheres configuration by
+        configuration as :meth:`is_valid` computes them (stopping at the first collision),
+        then one occupancy test of all the spheres (each sphere's answer does not depend on
+        the others), so the answer is ``all(is_valid(q) for q in qs)`` bit for bit (a test).
+        What the planner's straight-motion checks ask
+        (:class:`~algorithms.motion.JointSpacePlanner`'s ``states_valid``)."""
+        qs = np.asarray(qs, dtype=np.float64).reshape(-1, 6)
+        self.checks += qs.shape[0]
+        occupied = self.occupancy is not None and self.occupancy.n_occupied > 0
+        centres, radii = [], []
+        for q in qs:
+            if self.collision.in_collision(q, include_plant=False):
+                return False
+            if occupied:
+                c, r = self.collision.arm_spheres(q, self.sphere_spacing_m)
+                centres.append(c)
+                radii.append(r)
+        if not occupied or self.occupancy is None:
+            return True
+        hit = self.occupancy.spheres_in_collision(np.concatenate(centres), np.concatenate(radii))
+        return not bool(hit.any())
+
 
 @dataclass(frozen=True)
 class ViewpointIK:
@@ -148,7 +172,8 @@ def seed_planner_rng(seed: int) -> None:
 
 def make_planner(world: PlanningWorld, cfg: AcquisitionConfig) -> JointSpacePlanner:
     """An OMPL planner over the arm's joint box checking motions every
-    :data:`MOTION_CHECK_STEP_RAD`."""
+    :data:`MOTION_CHECK_STEP_RAD`, its own straight-motion checks batched
+    (:meth:`PlanningWorld.states_valid`: the same states, the same answers)."""
     lim = world.model.joint_limits_rad
     extent = float(np.linalg.norm(lim[:, 1] - lim[:, 0]))
     return JointSpacePlanner(
@@ -158,6 +183,7 @@ def make_planner(world: PlanningWorld, cfg: AcquisitionConfig) -> JointSpacePlan
         planner=cfg.planner,
         range_rad=PLANNER_RANGE_RAD,
         motion_check_resolution=MOTION_CHECK_STEP_RAD / extent,
+        states_valid=world.states_valid,
     )
 
 
