@@ -66,7 +66,7 @@ def test_coverage_never_decreases_and_the_rows_are_complete(uninterrupted: list[
     for _, run in df.groupby("seed"):
         c = run.sort_values("view")["coverage_rgb"].to_numpy()
         assert len(c) == 2 and np.all(np.diff(c) >= 0) and c[0] > 0.2
-        assert np.all(run["coverage_rgbms"] <= run["coverage_rgb"])
+        assert run["coverage_rgbms"].isna().all()  # the sweep fidelity captures no MS
         assert np.all(np.diff(run["joint_path_rad"]) >= 0)
     assert df["collisions"].max() == 0
 

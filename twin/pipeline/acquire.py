@@ -198,6 +198,13 @@ class Acquisition:
     ``candidate_views``: the views that steps with ``needs_robot_state`` choose among
     (default: :data:`N_CANDIDATE_VIEWS` on the view sphere at the sight distance about the
     pot axis); their IK reachability is computed once, when a step first asks.
+    ``multispectral``: capture the MS camera at every view (the default; the seed's RGB-D +
+    MS). ``False`` makes depth-and-colour-only captures (the NBV benchmark's sweep fidelity,
+    :mod:`twin.pipeline.bench_nbv`): no MS frame is taken, the fused cloud has no ``ms_dn``
+    and every point's ``ms_seen`` is 0; everything else is the same.
+    ``on_plant_cloud(n, cloud)``: called with every filtered plant cloud :meth:`plant_cloud`
+    computes, ``cloud`` holding the first ``n`` captures (read-only; the benchmark scores
+    the prefixes of a run on them instead of filtering the same cloud again).
     """
 
     def __init__(
@@ -208,8 +215,11 @@ class Acquisition:
         seed: int,
         progress: Callable[[str], None] | None = None,
         candidate_views: Sequence[Viewpoint] | None = None,
+        multispectral: bool = True,
+        on_plant_cloud: Callable[[int, FusedCloud], None] | None = None,
     ) -> None:
         self.backend = backend
+        self.multispectral = bool(multispectral)
         self.model = model
         self.cfg = cfg
         self.rng = np.random.default_rng(seed)
@@ -226,6 +236,7 @@ class Acquisition:
         self._candidate_views = None if candidate_views is None else list(candidate_views)
         self._candidates: CandidateViews | None = None
         self._plant_cloud: tuple[int, FusedCloud] | None = None
+        self._on_plant_cloud = on_plant_cloud
 
     # ------------------------------------------------------------------ sensing
     def plant_cloud(self) -> FusedCloud:
@@ -235,6 +246,8 @@ class Acquisition:
         n = len(self.captures)
         if self._plant_cloud is None or self._plant_cloud[0] != n:
             self._plant_cloud = (n, filter_plant_cloud(self.fused, self.captures, self.cfg))
+            if self._on_plant_cloud is not None:
+                self._on_plant_cloud(n, self._plant_cloud[1])
         return self._plant_cloud[1]
 
     def _plant_mask(self, base_points: NDArray, rgb: NDArray | None = None) -> NDArray[np.bool_]:
@@ -329,7 +342,8 @@ class Acquisition:
         return plant
 
     def capture(self, step: str, viewpoint: Viewpoint) -> Capture:
-        """Capture RGB-D + MS here, fuse the plant points, update the occupancy map.
+        """Capture RGB-D + MS (RGB-D only without ``multispectral``) here, fuse the plant
+        points, update the occupancy map.
 
         The depth image loses its flying pixels first (``cfg.flying_pixel_jump_rel`` over a
         ``cfg.flying_pixel_window_px`` window: a pixel with a neighbour that much nearer is a
@@ -344,7 +358,7 @@ class Acquisition:
         t0 = time.perf_counter()
         q = self.backend.arm.joint_state().positions
         rgbd: RGBDFrame = self.backend.rgbd.capture()
-        ms: SpectralFrame = self.backend.ms.capture()
+        ms: SpectralFrame | None = self.backend.ms.capture() if self.multispectral else None
         depth_mm = self.filtered_depth(rgbd.depth_mm)
         bp = backproject_depth(
             depth_mm, rgbd.intrinsics, attributes={"rgb": rgbd.rgb.astype(np.float64)}
@@ -370,18 +384,18 @@ class Acquisition:
                 icp_ok, shift = True, float(icp.max_point_shift_m)
                 base_T_cam = np.asarray(icp.transformation)
                 base_points = bp.points_m @ base_T_cam[:3, :3].T + base_T_cam[:3, 3]
-        rgbd_T_ms = np.linalg.inv(rgbd.base_T_cam.matrix) @ ms.base_T_cam.matrix
-        seen, dn = self._ms_visibility(bp.points_m, plant, ms, rgbd_T_ms)
+        if ms is not None:
+            rgbd_T_ms = np.linalg.inv(rgbd.base_T_cam.matrix) @ ms.base_T_cam.matrix
+            seen, dn = self._ms_visibility(bp.points_m, plant, ms, rgbd_T_ms)
+        else:  # a depth-and-colour-only capture: nothing is seen by the MS camera
+            seen, dn = np.zeros(len(plant), dtype=bool), None
         keep = np.flatnonzero(plant)
         if keep.size:
-            self.fused.add_frame(
-                base_points[keep],
-                attributes={
-                    "rgb": bp.attributes["rgb"][keep],
-                    "ms_dn": dn,
-                    "ms_seen": seen[keep].astype(np.float64),
-                },
-            )
+            attributes = {"rgb": bp.attributes["rgb"][keep]}
+            if dn is not None:
+                attributes["ms_dn"] = dn
+            attributes["ms_seen"] = seen[keep].astype(np.float64)
+            self.fused.add_frame(base_points[keep], attributes=attributes)
         self.update_occupancy(bp.pixels, base_points, q, base_T_cam[:3, 3])
         cap = Capture(
             step,

@@ -37,7 +37,7 @@ import sys
 import time
 import traceback
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -49,7 +49,20 @@ if TYPE_CHECKING:
     from twin.config.schema import AcquisitionConfig
     from twin.pipeline.bench_nbv_executors import CellExecutor
 
-FIDELITIES = ("full", "sweep")
+
+@dataclass(frozen=True)
+class Fidelity:
+    """What a cell captures: the colour/depth camera at 1/``rgbd_factor`` of the scenario's
+    resolution (the same field of view), and the MS camera or not (``multispectral``; without
+    it the RGB+MS coverage columns are NaN)."""
+
+    rgbd_factor: int
+    multispectral: bool
+
+
+FIDELITY = {"full": Fidelity(1, True), "sweep": Fidelity(2, False)}
+"""The ``--fidelity`` settings (module docstring)."""
+FIDELITIES = tuple(FIDELITY)
 SCENARIOS_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 SPECIES = ("perilla", "tomato", "rapeseed")
 ORACLE = "oracle"
@@ -81,15 +94,7 @@ def _scenario(cell: Cell) -> Any:
     from twin.config import load_scenario
 
     scenario = load_scenario(str(SCENARIOS_DIR / f"{cell.plant}.toml"))
-    scenario = replace(scenario, seed=cell.seed)
-    if cell.fidelity == "sweep":
-        ms = replace(
-            scenario.sensors.ms,
-            width=scenario.sensors.ms.width // 2,
-            height=scenario.sensors.ms.height // 2,
-        )
-        scenario = replace(scenario, sensors=replace(scenario.sensors, ms=ms))
-    return scenario
+    return replace(scenario, seed=cell.seed)
 
 
 def _reduce_rgbd(backend: Any, factor: int) -> None:
@@ -128,23 +133,38 @@ def voxel_representatives(points_m: Any, voxel_m: float) -> Any:
 
 
 def running_fusions(
-    captures: Sequence[Any], fusion_voxel_m: float, cfg: AcquisitionConfig | None = None
+    captures: Sequence[Any],
+    fusion_voxel_m: float,
+    cfg: AcquisitionConfig | None = None,
+    known: Mapping[int, Any] | None = None,
 ) -> Any:
     """After each capture, the voxel fusion of the captures so far: one cloud grown frame by
     frame, the same sums in the same order as
     :func:`~twin.pipeline.acquire_job.fuse_captures` of that prefix, and (given the run's
     ``cfg``) passed through the acquisition's cloud filter with that prefix's views
     (:func:`~twin.pipeline.acquire.filter_plant_cloud`), so that each prefix is scored on the
-    cloud the acquisition would deliver after that many views (a test checks both)."""
+    cloud the acquisition would deliver after that many views (a test checks both).
+
+    ``known``: the filtered clouds the acquisition computed itself, by prefix length
+    (``Acquisition(on_plant_cloud=...)``). Where every capture of the prefix added plant
+    points, the acquisition filtered the same points with the same views, so its cloud is the
+    one this would compute, and it is taken as it is (a test); the other prefixes are fused
+    and filtered here."""
     from twin.pipeline.acquire import filter_plant_cloud
     from twin.pipeline.acquire_job import fuse_captures
 
     fused = fuse_captures([], fusion_voxel_m)
     chosen: list[Any] = []
-    for c in captures:
+    added = 0
+    for k, c in enumerate(captures):
         if len(c.plant_points):
-            fused.add_frame(c.plant_points, attributes={"ms_seen": c.ms_seen.astype(float)})
             chosen.append(c)
+        if cfg is not None and known is not None and len(chosen) == k + 1 and k + 1 in known:
+            yield known[k + 1]
+            continue
+        for frame in chosen[added:]:
+            fused.add_frame(frame.plant_points, attributes={"ms_seen": frame.ms_seen.astype(float)})
+        added = len(chosen)
         yield fused if cfg is None else filter_plant_cloud(fused, chosen, cfg)
 
 
@@ -245,20 +265,30 @@ def run_cell(cell: Cell, cache: bool = True) -> dict[str, object]:
     strategy = None if cell.strategy == ORACLE else _strategy(cell, cfg, None)
     setup = plant_setup(scenario, cache)
     backend = SimBackend(scenario, scene=setup.scene, renderer=setup.renderer)
-    if cell.fidelity == "sweep":
-        _reduce_rgbd(backend, 2)
+    fidelity = FIDELITY[cell.fidelity]
+    if fidelity.rgbd_factor != 1:
+        _reduce_rgbd(backend, fidelity.rgbd_factor)
     model = setup.model
     gt_base = setup.gt_base
     if strategy is None:
         strategy = _strategy(cell, cfg, gt_base)
+    clouds: dict[int, Any] = {}
     backend.connect()
     try:
-        acq = Acquisition(backend, model, cfg, scenario.seed)
+        acq = Acquisition(
+            backend,
+            model,
+            cfg,
+            scenario.seed,
+            multispectral=fidelity.multispectral,
+            on_plant_cloud=clouds.__setitem__,
+        )
         result = acq.run([strategy])
     finally:
         backend.close()
     gt_tree, gt_5mm, gt_2mm = setup.gt_tree, setup.gt_5mm, setup.gt_2mm
-    fusions = running_fusions(result.captures, cfg.fusion_voxel_m, cfg)
+    fusions = running_fusions(result.captures, cfg.fusion_voxel_m, cfg, clouds)
+    nan = float("nan")
     legs = list(result.start.tour.legs) if result.start.tour else []
     per_view_step = ["start"] * len(legs)
     reports = list(result.steps.values())
@@ -301,9 +331,13 @@ def run_cell(cell: Cell, cache: bool = True) -> dict[str, object]:
                 "fidelity": cell.fidelity,
                 "budget": cell.budget,
                 "coverage_rgb": _coverage(pts, gt_5mm, cfg.coverage_voxel_m),
-                "coverage_rgbms": _coverage(pts[seen], gt_5mm, cfg.coverage_voxel_m),
+                "coverage_rgbms": _coverage(pts[seen], gt_5mm, cfg.coverage_voxel_m)
+                if fidelity.multispectral
+                else nan,
                 "coverage_rgb_2mm": _coverage(pts, gt_2mm, 0.002),
-                "coverage_rgbms_2mm": _coverage(pts[seen], gt_2mm, 0.002),
+                "coverage_rgbms_2mm": _coverage(pts[seen], gt_2mm, 0.002)
+                if fidelity.multispectral
+                else nan,
                 "chamfer_m": float(0.5 * (d_fwd + d_bwd)),
                 "joint_path_rad": float(path),
                 "exec_time_s": float(exec_t),
