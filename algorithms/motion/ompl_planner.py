@@ -51,9 +51,11 @@ ValidityFn = Callable[[FloatArray], bool]
 StatesValidityFn = Callable[[FloatArray], bool]
 """``states_valid(qs)``: True when every configuration of ``qs`` (S, d) [rad] is valid (the
 same answer as ``all(is_valid(q) for q in qs)``, computed in one batch)."""
-MOTION_BATCH_FIRST = 16
-"""States of a batched motion check evaluated in its first batch (later batches double):
-small enough that a motion which fails early costs little more than OMPL's own check."""
+MOTION_BATCH_FIRST = 1
+"""States of a batched motion check evaluated in its first batch, later batches doubling:
+the goal alone first (OMPL checks it first too), so a motion that OMPL rejects at its k-th
+state costs at most about 2k states here, and a free motion of n states about log2(n) + 1
+batched tests instead of n single ones."""
 
 PlannerName = Literal["rrtconnect", "rrt"]
 PLANNERS: tuple[str, ...] = get_args(PlannerName)

@@ -54,10 +54,18 @@ if TYPE_CHECKING:
 class Fidelity:
     """What a cell captures: the colour/depth camera at 1/``rgbd_factor`` of the scenario's
     resolution (the same field of view), and the MS camera or not (``multispectral``; without
-    it the RGB+MS coverage columns are NaN)."""
+    it the RGB+MS coverage columns are NaN). The occupancy map takes every
+    :attr:`occupancy_stride`-th pixel, so that it integrates the rays of the same pixels at
+    every resolution (every 4th of the full resolution's)."""
 
     rgbd_factor: int
     multispectral: bool
+
+    @property
+    def occupancy_stride(self) -> int:
+        from twin.pipeline.acquire import OCCUPANCY_STRIDE
+
+        return max(1, OCCUPANCY_STRIDE // self.rgbd_factor)
 
 
 FIDELITY = {"full": Fidelity(1, True), "sweep": Fidelity(2, False)}
@@ -282,6 +290,7 @@ def run_cell(cell: Cell, cache: bool = True) -> dict[str, object]:
             scenario.seed,
             multispectral=fidelity.multispectral,
             on_plant_cloud=clouds.__setitem__,
+            occupancy_stride=fidelity.occupancy_stride,
         )
         result = acq.run([strategy])
     finally:
