@@ -60,3 +60,30 @@ def test_sweep_reports_the_first_configuration_outside_the_joint_limits(scene) -
     c, _ = cq.arm_spheres(qs[1], 0.03)
     c_ref, _ = CollisionQuery(scene, plant_geometry=False).arm_spheres(qs[1], 0.03)
     np.testing.assert_array_equal(c, c_ref)
+
+
+def test_path_collisions_counts_what_in_collision_says_sample_by_sample(scene) -> None:
+    """The referee's lean loop against in_collision on the same samples (a + s (b - a)),
+    with the plant and an allowance, through collisions and beyond a joint limit."""
+    import itertools
+
+    rng = np.random.default_rng(8)
+    home = np.asarray(scene.scenario.arm.home_rad)
+    ref = CollisionQuery(scene)
+    cq = CollisionQuery(scene)
+    counts = []
+    for k in range(12):
+        w = home + rng.uniform(-1.2, 1.2, (3, 6))
+        if k == 0:
+            w[1, 0] = cq.limits[0, 1] + 0.01  # a waypoint beyond a joint limit
+        for include_plant, allowance in ((True, 0.005), (False, 0.0)):
+            want = 0
+            for a, b in itertools.pairwise(w):
+                n = max(1, int(np.ceil(np.max(np.abs(b - a)) / 0.01)))
+                for s in np.linspace(0.0, 1.0, n + 1)[1:]:
+                    want += ref.in_collision(a + s * (b - a), include_plant, allowance)
+            got = cq.path_collisions(w, 0.01, include_plant, allowance)
+            assert got == want
+            counts.append(got)
+    assert cq.path_collisions(home[None], 0.01) == int(ref.in_collision(home, True))
+    assert any(c > 0 for c in counts) and any(c == 0 for c in counts)

@@ -261,14 +261,35 @@ class CollisionQuery:
         """Number of colliding samples along a piecewise-linear joint path.
 
         Segments are sampled so consecutive samples differ by at most ``resolution_rad`` in
-        every joint (the architecture notes: 0.002 rad let brief collisions through).
+        every joint (the architecture notes: 0.002 rad let brief collisions through). Each
+        sample is judged as :meth:`in_collision` judges it (the joint limits for all samples
+        at once, then one kinematics and collision pass each, in a lean loop: the referee's
+        hot path); a test compares the count with :meth:`in_collision` sample by sample.
         """
         w = np.asarray(waypoints, dtype=np.float64)
-        hits = 0
+        parts = [w[:1]] if len(w) == 1 else []
         for a, b in itertools.pairwise(w):
             n = max(1, int(np.ceil(np.max(np.abs(b - a)) / resolution_rad)))
-            for s in np.linspace(0.0, 1.0, n + 1)[1:]:
-                hits += self.in_collision(a + s * (b - a), include_plant, allowance_m)
-        if len(w) == 1:
-            hits += self.in_collision(w[0], include_plant, allowance_m)
+            t = np.linspace(0.0, 1.0, n + 1)[1:]
+            parts.append(a + t[:, None] * (b - a))
+        if not parts:
+            return 0
+        qs = np.concatenate(parts)
+        outside = (np.abs(qs - self._mid) > self._half).any(axis=1)  # colliding, as in_collision
+        hits = int(np.count_nonzero(outside))
+        inside = np.flatnonzero(~outside)
+        d, model, adr, plant = self._data, self._model, self._adr, self._plant
+        kinematics, collision = self._kinematics, self._collision
+        for i in inside:
+            d.qpos[adr] = qs[i]
+            kinematics(model, d)
+            collision(model, d)
+            if d.ncon:
+                con = d.contact
+                deep = con.dist <= -allowance_m
+                if not include_plant:
+                    deep &= ~(plant[con.geom1] | plant[con.geom2])
+                hits += bool(deep.any())
+        if inside.size:
+            self._posed = qs[inside[-1]].copy()
         return hits
