@@ -21,10 +21,13 @@ is written with its error and also skipped; delete its file to retry). The oracl
 (``oracle``) is greedy on the true coverage gain (ground truth handed to its constructor
 here, on the sim side): an UPPER REFERENCE, flagged ``reference = true`` in every row.
 
-Fidelity: ``full`` renders as ``twin acquire`` does (colour 1280 × 720, MS 409 × 216);
-``sweep`` renders the colour/depth camera at half resolution (640 × 360) and the MS camera at
-half resolution (205 × 108): fewer depth points per view, the same fields of view, noise and
-pipeline.
+Fidelity (:data:`FIDELITY`): ``full`` captures as ``twin acquire`` does (colour/depth 1280 × 720,
+MS 409 × 216, every 4th depth pixel into the occupancy map). ``sweep`` takes depth-and-colour
+only captures: the colour/depth camera at half resolution (640 × 360, the same field of view,
+noise and pipeline), no MS frame at all (the RGB+MS coverage columns are NaN), and every 2nd
+pixel into the occupancy map (the rays of the same pixels as at full). The colour image stays:
+the pass-through filter reads its excess green near the soil. Planning, the candidate views
+and the information-gain rays are the same at both.
 
 Outputs: ``table.parquet`` (the tidy table), ``summary.csv`` / ``summary.md`` and figures
 (:mod:`twin.pipeline.bench_nbv_summary`), a flat ``metrics.json``.
