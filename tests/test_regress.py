@@ -141,7 +141,8 @@ def test_a_baseline_recorded_single_threaded_passes_with_two_blas_threads(tmp_pa
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     xml = ET.parse(tmp_path / "r" / "regress.xml").getroot()
-    assert xml.get("failures") == "0" and int(xml.get("tests")) == 16
+    # 2 cells × 7 metrics (no RGB+MS coverage at the sweep fidelity, which captures no MS)
+    assert xml.get("failures") == "0" and int(xml.get("tests")) == 14
 
 
 def test_a_deliberately_worsened_strategy_fails_the_suite(

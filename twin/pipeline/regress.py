@@ -19,7 +19,8 @@ tolerances::
     better = "higher"     # which way is an improvement; the other way beyond it regresses
 
 Every cell runs as in ``twin bench nbv`` (:func:`twin.pipeline.bench_nbv.run_cell`, in this
-process) and gives the metrics of :data:`METRICS`. Each is compared with the baseline JSON
+process) and gives the metrics of :data:`METRICS` (``final_coverage_rgbms`` only where the
+cell captured MS: not at the sweep fidelity). Each is compared with the baseline JSON
 (``schema_version``, ``suite``, ``results``: cell key → metric → value): beyond its
 tolerance in the bad direction it is a **regression** (exit 1), in the good direction an
 **improvement** (reported; ``--update`` records it). A cell or metric missing from the
@@ -193,7 +194,8 @@ def load_baseline(path: str | Path) -> dict[str, dict[str, float]]:
 
 
 def cell_metrics(record: dict[str, Any]) -> dict[str, float]:
-    """The regression metrics of one cell's record (:func:`run_cell`)."""
+    """The regression metrics of one cell's record (:func:`run_cell`); without
+    ``final_coverage_rgbms`` where the cell captured no MS (the sweep fidelity)."""
     import pandas as pd
 
     from twin.pipeline.bench_nbv_summary import auc, curve
@@ -202,7 +204,7 @@ def cell_metrics(record: dict[str, Any]) -> dict[str, float]:
         raise ConfigError(f"cell {record['cell']} failed: {record['error']}")
     run = pd.DataFrame(record["rows"]).sort_values("view")
     last = run.iloc[-1]
-    return {
+    out = {
         "final_coverage_rgb": float(last.coverage_rgb),
         "final_coverage_rgbms": float(last.coverage_rgbms),
         "auc": auc(curve(run, int(last.budget))),
@@ -212,6 +214,9 @@ def cell_metrics(record: dict[str, Any]) -> dict[str, float]:
         "n_unreachable": float(last.n_unreachable),
         "collisions": float(last.collisions),
     }
+    if math.isnan(out["final_coverage_rgbms"]):  # the sweep fidelity captures no MS
+        del out["final_coverage_rgbms"]
+    return out
 
 
 def compare(
