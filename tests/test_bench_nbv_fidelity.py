@@ -88,7 +88,7 @@ def test_a_prefix_with_a_capture_without_plant_points_is_filtered_by_the_scoring
     from twin.pipeline.acquire_job import fuse_captures
 
     rng = np.random.default_rng(1)
-    caps = [
+    caps: list[Any] = [
         SimpleNamespace(
             plant_points=rng.uniform(-0.05, 0.05, (n, 3)),
             ms_seen=rng.uniform(size=n) > 0.5,
@@ -106,7 +106,7 @@ def test_a_prefix_with_a_capture_without_plant_points_is_filtered_by_the_scoring
 
 
 def test_a_sweep_cells_rows_say_no_ms_was_captured() -> None:
-    record = bench_nbv.run_cell(Cell("random", "tomato", 0, 1, "sweep"))
+    record: dict[str, Any] = bench_nbv.run_cell(Cell("random", "tomato", 0, 1, "sweep"))
     assert record["status"] == "ok"
     for row in record["rows"]:
         assert np.isnan(row["coverage_rgbms"]) and np.isnan(row["coverage_rgbms_2mm"])

@@ -83,8 +83,8 @@ def test_the_batched_planner_checks_and_shortcuts_the_same(world: PlanningWorld)
             if plain.check_motion(keep[-1], q):
                 keep.append(q)
         path = np.array(keep)
-        ref = plain._shortcut(path, deadline=time.perf_counter() + 60.0)
+        short = plain._shortcut(path, deadline=time.perf_counter() + 60.0)
         got = batched._shortcut(path, deadline=time.perf_counter() + 60.0)
-        np.testing.assert_array_equal(got, ref)
-        shortened += len(ref) < len(path)
+        np.testing.assert_array_equal(got, short)
+        shortened += len(short) < len(path)
     assert shortened > 0
