@@ -77,8 +77,7 @@ ICP_MAX_SHIFT_M = 0.01
 """ICP may correct the hand-eye pose (eq. (2)) by at most this much; a larger "correction"
 is a wrong match (a flat leaf sliding on itself) and is refused rather than fused."""
 OCCUPANCY_STRIDE = 4
-"""Every n-th depth pixel (in both directions) goes into the occupancy map (the default of
-``Acquisition(occupancy_stride=...)``)."""
+"""Every n-th depth pixel (in both directions) goes into the occupancy map."""
 MS_DEPTH_TOLERANCE_M = 0.01
 SELF_FILTER_MARGIN_M = 0.03
 KNOWN_GEOMETRY_MARGIN_M = 0.03
@@ -206,9 +205,6 @@ class Acquisition:
     ``on_plant_cloud(n, cloud)``: called with every filtered plant cloud :meth:`plant_cloud`
     computes, ``cloud`` holding the first ``n`` captures (read-only; the benchmark scores
     the prefixes of a run on them instead of filtering the same cloud again).
-    ``occupancy_stride``: every n-th depth pixel in both directions goes into the occupancy
-    map (:data:`OCCUPANCY_STRIDE`; a camera at 1/k of the resolution keeps the map's ray
-    density with ``OCCUPANCY_STRIDE // k``).
     """
 
     def __init__(
@@ -221,13 +217,9 @@ class Acquisition:
         candidate_views: Sequence[Viewpoint] | None = None,
         multispectral: bool = True,
         on_plant_cloud: Callable[[int, FusedCloud], None] | None = None,
-        occupancy_stride: int = OCCUPANCY_STRIDE,
     ) -> None:
-        if occupancy_stride < 1:
-            raise PlanningError(f"occupancy_stride {occupancy_stride}; allowed: >= 1 [px]")
         self.backend = backend
         self.multispectral = bool(multispectral)
-        self.occupancy_stride = int(occupancy_stride)
         self.model = model
         self.cfg = cfg
         self.rng = np.random.default_rng(seed)
@@ -427,13 +419,13 @@ class Acquisition:
         self, pixels: NDArray, base_points: NDArray, q: NDArray, camera_origin: NDArray
     ) -> None:
         """Integrate one depth frame into the occupancy map the planner reads: every
-        ``occupancy_stride``-th pixel's point (``pixels`` (N, 2) u, v and ``base_points``
+        :data:`OCCUPANCY_STRIDE`-th pixel's point (``pixels`` (N, 2) u, v and ``base_points``
         (N, 3) [m], base frame, as back-projected), less what the self-filter puts on the arm
         at ``q`` [rad] and on the known static geometry, ray-cast from ``camera_origin`` (3,)
         [m]. The one occupancy update of every capture, and of any other depth frame a job
         takes on the same robot (the reference tour's)."""
-        sub = pixels[:, 0] % self.occupancy_stride == 0
-        sub &= pixels[:, 1] % self.occupancy_stride == 0
+        sub = pixels[:, 0] % OCCUPANCY_STRIDE == 0
+        sub &= pixels[:, 1] % OCCUPANCY_STRIDE == 0
         scan = base_points[sub]
         scan = scan[~self._on_the_arm(scan, q) & ~self._on_known_static(scan)]
         self.occupancy.integrate(scan, camera_origin)

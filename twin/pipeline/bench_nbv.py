@@ -21,13 +21,13 @@ is written with its error and also skipped; delete its file to retry). The oracl
 (``oracle``) is greedy on the true coverage gain (ground truth handed to its constructor
 here, on the sim side): an UPPER REFERENCE, flagged ``reference = true`` in every row.
 
-Fidelity (:data:`FIDELITY`): ``full`` captures as ``twin acquire`` does (colour/depth 1280 × 720,
-MS 409 × 216, every 4th depth pixel into the occupancy map). ``sweep`` takes depth-and-colour
-only captures: the colour/depth camera at half resolution (640 × 360, the same field of view,
-noise and pipeline), no MS frame at all (the RGB+MS coverage columns are NaN), and every 2nd
-pixel into the occupancy map (the rays of the same pixels as at full). The colour image stays:
-the pass-through filter reads its excess green near the soil. Planning, the candidate views
-and the information-gain rays are the same at both.
+Fidelity (:data:`FIDELITY`): ``full`` captures as ``twin acquire`` does (colour/depth
+1280 × 720, MS 409 × 216). ``sweep`` takes depth-and-colour-only captures: the colour/depth
+camera at half resolution (640 × 360, the same field of view, noise and pipeline) and no MS
+frame at all (the RGB+MS coverage columns are NaN; everything else is what the sweep had with
+the MS camera, bit for bit). The colour image stays: the pass-through filter reads its excess
+green near the soil. Planning, the candidate views and the information-gain rays are the same
+at both.
 
 Outputs: ``table.parquet`` (the tidy table), ``summary.csv`` / ``summary.md`` and figures
 (:mod:`twin.pipeline.bench_nbv_summary`), a flat ``metrics.json``.
@@ -57,18 +57,10 @@ if TYPE_CHECKING:
 class Fidelity:
     """What a cell captures: the colour/depth camera at 1/``rgbd_factor`` of the scenario's
     resolution (the same field of view), and the MS camera or not (``multispectral``; without
-    it the RGB+MS coverage columns are NaN). The occupancy map takes every
-    :attr:`occupancy_stride`-th pixel, so that it integrates the rays of the same pixels at
-    every resolution (every 4th of the full resolution's)."""
+    it the RGB+MS coverage columns are NaN)."""
 
     rgbd_factor: int
     multispectral: bool
-
-    @property
-    def occupancy_stride(self) -> int:
-        from twin.pipeline.acquire import OCCUPANCY_STRIDE
-
-        return max(1, OCCUPANCY_STRIDE // self.rgbd_factor)
 
 
 FIDELITY = {"full": Fidelity(1, True), "sweep": Fidelity(2, False)}
@@ -293,7 +285,6 @@ def run_cell(cell: Cell, cache: bool = True) -> dict[str, object]:
             scenario.seed,
             multispectral=fidelity.multispectral,
             on_plant_cloud=clouds.__setitem__,
-            occupancy_stride=fidelity.occupancy_stride,
         )
         result = acq.run([strategy])
     finally:
