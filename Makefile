@@ -18,6 +18,11 @@ export RERUN_ANALYTICS ?= 0
 $(VENV)/.installed: pyproject.toml
 	@dpkg -s libusb-1.0-0 >/dev/null 2>&1 || apt-get install -y -q libusb-1.0-0 \
 		|| (apt-get update -q && apt-get install -y -q libusb-1.0-0)
+	@# headless Chromium for the report's browser test (Debian's package); the test skips
+	@# with its reason where it cannot be installed (no root, no Debian)
+	@command -v chromium >/dev/null 2>&1 || apt-get install -y -q chromium \
+		|| (apt-get update -q && apt-get install -y -q chromium) \
+		|| echo "chromium not installed: the report's browser test will be skipped"
 	$(PY) -m venv $(VENV)
 	$(VENV)/bin/python -m pip install -q --upgrade pip
 	$(VENV)/bin/python -m pip install -q -e '.[dev]'

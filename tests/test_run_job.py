@@ -118,6 +118,32 @@ def test_mpc_ply_has_named_properties(fast_run) -> None:
     assert (fast_run["out"] / "mpc.rrd").stat().st_size > 10_000
 
 
+def test_whole_plant_mpc_is_the_plant_after_the_mixed_pixel_filters(fast_run) -> None:
+    """The 3DMPC passes the acquisition's cloud filters (issue 9): with the ToF mixed pixels
+    on, its points are on the plant. Checked from mpc.ply against the true surface sampled
+    here (1 mm), independently of the stage's own metric."""
+    from scipy.spatial import cKDTree
+
+    from algorithms.fusion.ply import read_ply_vertices
+    from twin.config import load_scenario
+    from twin.scene import build_scene
+
+    m = fast_run["first"]
+    assert m["mpc_filtered_out_points"] > 0  # the filters ran and removed something
+    sc = load_scenario(str(fast_run["scenario"]))
+    assert sc.sensors.rgbd.tof_mixed_pixels  # the case the filters exist for
+    scene = build_scene(sc)
+    gt = scene.base_T_plant.apply(
+        scene.plant.sample_surface(0.001, np.random.default_rng(1)).points
+    )
+    v = read_ply_vertices(fast_run["out"] / "mpc.ply")
+    pts = np.stack([v["x"], v["y"], v["z"]], axis=1).astype(np.float64)
+    far = float(np.mean(cKDTree(gt).query(pts)[0] > 0.02))
+    assert far < 0.002, far
+    # the stage's metric says the same (another ground-truth sample: within 0.1 pp)
+    assert abs(m["share_far_from_plant_scenario_plant"] - far) < 1e-3
+
+
 def test_rerun_reuses_every_stage(fast_run) -> None:
     m = fast_run["second"]
     assert m["stages_built"] == 0 and m["stages_reused"] == 3 * 2 + 3  # 3 plants

@@ -101,3 +101,50 @@ def test_a_source_change_changes_the_stage_key(tmp_path) -> None:
     b = StageSpec("s", {"x": 1}, sources=("twin/pipeline/mpc.py",))
     assert a.key() != b.key()
     assert a.key() == StageSpec("s", {"x": 1}, sources=("twin/pipeline/stage_cache.py",)).key()
+
+
+def _write_pid(value: int, folder):  # type: ignore[no-untyped-def]
+    """A picklable stage build (module level) for the worker processes: its process id."""
+    import os
+
+    (folder / "out.txt").write_text(str(value))
+    return {"value": value, "pid": os.getpid()}
+
+
+def _fail_after(delay_s: float, folder):  # type: ignore[no-untyped-def]
+    import time
+
+    time.sleep(delay_s)
+    raise RuntimeError("stage build failed on purpose")
+
+
+def test_independent_stages_built_on_workers_equal_the_serial_build(tmp_path) -> None:
+    import functools
+    import os
+
+    jobs = [(StageSpec(f"s{i}", {"x": i}), functools.partial(_write_pid, i)) for i in range(3)]
+    serial = StageCache(tmp_path / "serial").run_all(jobs, workers=1)
+    parallel = StageCache(tmp_path / "parallel").run_all(jobs, workers=2)
+    assert [o.name for o in parallel] == ["s0", "s1", "s2"]  # in the jobs' order
+    assert [o.key for o in parallel] == [o.key for o in serial]
+    assert [o.metrics["value"] for o in parallel] == [0, 1, 2]
+    assert all(o.metrics["pid"] == os.getpid() for o in serial)
+    assert all(o.metrics["pid"] != os.getpid() for o in parallel)  # built on the workers
+    assert all((o.path / MARKER).is_file() and not o.reused for o in parallel)
+    again = StageCache(tmp_path / "parallel").run_all(jobs, workers=2)
+    assert all(o.reused for o in again)
+
+
+def test_a_failed_worker_build_raises_and_keeps_the_finished_stages(tmp_path) -> None:
+    import functools
+
+    cache = StageCache(tmp_path)
+    jobs = [
+        (StageSpec("ok", {"x": 0}), functools.partial(_write_pid, 0)),
+        (StageSpec("bad", {"x": 1}), functools.partial(_fail_after, 0.5)),
+    ]
+    with pytest.raises(RuntimeError, match="on purpose"):
+        cache.run_all(jobs, workers=2)
+    assert StageCache(tmp_path).lookup(jobs[0][0]) is not None  # kept: a re-run reuses it
+    assert StageCache(tmp_path).lookup(jobs[1][0]) is None
+    assert not list(tmp_path.glob("bad-*"))  # the failed stage never looks finished

@@ -263,13 +263,21 @@ def build_parser() -> argparse.ArgumentParser:
         "run",
         "the whole experiment: acquisition, reference, NeREF, FR/HR calibration, 3DMPC, "
         "ROI evaluation and the SPAD study, with report.html (stages cached by content)",
-        _job("twin.pipeline.run_job", "run_twin", fast="fast"),
+        _job("twin.pipeline.run_job", "run_twin", fast="fast", workers="workers"),
     )
     w.add_argument(
         "--fast",
         action="store_true",
         help="every stage with fewer views, plants and reference views and a shorter "
         "NeREF training (CI)",
+    )
+    w.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="processes building independent stages at once (the plants' acquisitions and "
+        "the reference acquisition, the plants' 3DMPCs); 1: every stage in this process "
+        "(default: 2)",
     )
     _add_train_policy(add)
     s = sub.add_parser(

@@ -59,7 +59,7 @@ if TYPE_CHECKING:
     from twin.config import AcquisitionConfig
     from twin.interfaces import RobotBackend
     from twin.robot.planning_model import PlanningModel
-    from twin.types import RGBDFrame, SpectralFrame
+    from twin.types import CameraIntrinsics, RGBDFrame, SpectralFrame
 
 STEPS = BUILTIN_STRATEGIES
 """The seed's steps (the registry's built-ins, :mod:`twin.strategies`)."""
@@ -153,21 +153,31 @@ class StepReport:
 def filter_plant_cloud(
     cloud: FusedCloud, captures: Sequence[Capture], cfg: AcquisitionConfig
 ) -> FusedCloud:
-    """The voxels of the fused ``cloud`` that survive the two cloud-level filters against
+    """The voxels of the fused ``cloud`` that survive the cloud-level filters against
+    time-of-flight mixed pixels (:func:`filter_fused_cloud`) with the ``captures``' depth
+    views. The one filter between the fusion and everything that reads the fused cloud: ICP's
+    target, the NBV steps, ``fused.ply`` and the per-step coverage of the job."""
+    views = [c.depth_view for c in captures if c.depth_view is not None]
+    return filter_fused_cloud(cloud, views, cfg)
+
+
+def filter_fused_cloud(
+    cloud: FusedCloud, views: Sequence[DepthView], cfg: AcquisitionConfig
+) -> FusedCloud:
+    """The voxels of ``cloud`` that survive the two cloud-level filters against
     time-of-flight mixed pixels, in order:
 
     1. free space (``cfg.free_space_carving``): fewer than ``cfg.carving_min_views`` of the
-       ``captures``' depth views saw through the voxel
+       depth ``views`` (:func:`capture_depth_view` of each frame) saw through the voxel
        (:func:`algorithms.fusion.free_space.free_space_mask`, tolerance
        ``cfg.carving_tolerance_m``);
     2. statistics (``cfg.outlier_neighbours`` > 0): the voxel's mean distance to its
        ``outlier_neighbours`` nearest is within ``cfg.outlier_std_ratio`` standard deviations
        of the cloud's (:func:`algorithms.fusion.outliers.statistical_inlier_mask`).
 
-    The one filter between the fusion and everything that reads the fused cloud: ICP's target,
-    the NBV steps, ``fused.ply`` and the per-step coverage of the job."""
+    Serves the acquisition (:func:`filter_plant_cloud`) and the whole-plant 3DMPC of
+    ``twin run`` (:mod:`twin.pipeline.run_calibration`), so both deliver the same cloud."""
     keep = np.ones(len(cloud), dtype=bool)
-    views = [c.depth_view for c in captures if c.depth_view is not None]
     if cfg.free_space_carving and views and len(cloud):
         keep = free_space_mask(
             cloud.points_m, views, cfg.carving_tolerance_m, cfg.carving_min_views
@@ -178,6 +188,16 @@ def filter_plant_cloud(
             cloud.points_m[idx], cfg.outlier_neighbours, cfg.outlier_std_ratio
         )
     return cloud if keep.all() else cloud.select(keep)
+
+
+def capture_depth_view(
+    depth_mm: NDArray, intrinsics: CameraIntrinsics, base_T_cam: NDArray, cfg: AcquisitionConfig
+) -> DepthView | None:
+    """The free-space test's view of one capture's raw depth image (uint16 mm) at its pose
+    ``base_T_cam`` (4, 4) [m] (``cfg.carving_window_px``), or None with carving off."""
+    if not cfg.free_space_carving:
+        return None
+    return depth_view(depth_mm, intrinsics, base_T_cam, window_px=cfg.carving_window_px)
 
 
 @dataclass
@@ -392,11 +412,7 @@ class Acquisition:
             icp_ok,
             shift,
             time.perf_counter() - t0,
-            depth_view(
-                rgbd.depth_mm, rgbd.intrinsics, base_T_cam, window_px=self.cfg.carving_window_px
-            )
-            if self.cfg.free_space_carving
-            else None,
+            capture_depth_view(rgbd.depth_mm, rgbd.intrinsics, base_T_cam, self.cfg),
         )
         self.captures.append(cap)
         return cap

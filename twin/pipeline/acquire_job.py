@@ -193,8 +193,6 @@ def deliverable_metrics(
     ``fusion_voxel_m`` on the fusion's grid: ``coverage_*``) and against the dense ground truth
     (``coverage_*_dense_gt``); and the share of its points farther than
     :data:`FAR_FROM_PLANT_M` from the ground truth samples (nearest sample)."""
-    from scipy.spatial import cKDTree
-
     v = read_ply_vertices(ply_path)
     pts = np.stack([v["x"], v["y"], v["z"]], axis=1).astype(np.float64)
     seen = ms_seen_mask(v["ms_seen"]) if "ms_seen" in v else np.zeros(len(pts), bool)
@@ -211,10 +209,22 @@ def deliverable_metrics(
             out[f"coverage_{key}{suffix}_origins_min"] = float(c.min())
             out[f"coverage_{key}{suffix}_origins_max"] = float(c.max())
     out["gt_points_filtered"] = len(gt_filtered)
-    dist = cKDTree(gt_points).query(pts)[0] if len(pts) else np.zeros(0)
-    out["fused_share_far_from_plant"] = float(np.mean(dist > FAR_FROM_PLANT_M)) if len(pts) else 0.0
-    out["fused_distance_to_plant_p99_m"] = float(np.quantile(dist, 0.99)) if len(pts) else 0.0
+    share, p99 = distance_to_plant(pts, gt_points)
+    out["fused_share_far_from_plant"] = share
+    out["fused_distance_to_plant_p99_m"] = p99
     return out
+
+
+def distance_to_plant(points_m: np.ndarray, gt_points: np.ndarray) -> tuple[float, float]:
+    """Of the (N, 3) cloud ``points_m`` [m]: the share of points farther than
+    :data:`FAR_FROM_PLANT_M` from the nearest ground-truth surface sample (``gt_points``,
+    same frame) and the 99th percentile of that distance [m] (0, 0 for an empty cloud)."""
+    from scipy.spatial import cKDTree
+
+    if not len(points_m):
+        return 0.0, 0.0
+    dist = cKDTree(gt_points).query(points_m)[0]
+    return float(np.mean(dist > FAR_FROM_PLANT_M)), float(np.quantile(dist, 0.99))
 
 
 def run_acquire(

@@ -13,7 +13,10 @@
 
 The plant pixels of a frame are found as the acquisition finds them (the pass-through filter
 around the pot and the self-filter of :class:`~twin.pipeline.acquire.Acquisition`, after the
-same flying-pixel filter); the twin's labels and ground truth are read only to score.
+same flying-pixel filter), and the whole-plant 3DMPC passes through the acquisition's cloud
+filters against mixed pixels (free-space carving with every view's raw depth, then the
+statistical outlier filter: :func:`twin.pipeline.acquire.filter_fused_cloud`), so that it is
+the cloud ``fused.ply`` is; the twin's labels and ground truth are read only to score.
 The camera poses are the frames' own (eq. (2)): with the twin's exact hand-eye calibration the
 acquisition's ICP refinement is a no-op correction, so no refined pose is needed here.
 """
@@ -234,7 +237,8 @@ def plant_mpc_stage(
 ) -> dict[str, object]:
     """One plant's calibrated 3DMPCs, its ROI evaluation and figures (module docstring)."""
     from twin.hardware.replay import ReplayBackend
-    from twin.pipeline.acquire import Acquisition
+    from twin.pipeline.acquire import Acquisition, capture_depth_view, filter_fused_cloud
+    from twin.pipeline.acquire_job import GT_SPACING_M, distance_to_plant
     from twin.pipeline.evaluate import evaluate_plant
     from twin.pipeline.mpc import PlantMPC, frame_mpc
     from twin.robot.planning_model import PlanningModel
@@ -270,10 +274,16 @@ def plant_mpc_stage(
     field = reference_field_from_checkpoint(checkpoint)
     coverage = reference_coverage(dataset_dir, reference_grid_step_deg)
     mpc = PlantMPC(sc.acquisition.fusion_voxel_m)
+    views = []
     for cap in captures:
         depth = acq.filtered_depth(cap.rgbd.depth_mm)
         rgbd = dataclasses.replace(cap.rgbd, depth_mm=depth)
         mask = plant_pixel_mask(acq, rgbd, cap.q)
+        view = capture_depth_view(
+            cap.rgbd.depth_mm, cap.rgbd.intrinsics, cap.rgbd.base_T_cam.matrix, sc.acquisition
+        )
+        if view is not None:
+            views.append(view)
         mpc.add(
             frame_mpc(
                 rgbd,
@@ -291,7 +301,10 @@ def plant_mpc_stage(
         "" if prate is not None else (mpc.views[0].fr_error or fr_reason)
     )
     metrics |= mpc.exclusion_totals()
+    fused = len(mpc.cloud)
+    mpc.cloud = filter_fused_cloud(mpc.cloud, views, sc.acquisition)
     metrics["mpc_fused_points"] = len(mpc.cloud)
+    metrics["mpc_filtered_out_points"] = fused - len(mpc.cloud)
     mpc.write_ply(folder / MPC_PLY)
     centres = [b.center_nm for b in bands]
     b740 = nearest_band(centres)
@@ -319,6 +332,10 @@ def plant_mpc_stage(
     )
     _write_rois(folder / ROIS, ev, len(bands))
     metrics |= ev.metrics()
+    gt = scene.plant.sample_surface(GT_SPACING_M, np.random.default_rng(sc.seed))
+    share, p99 = distance_to_plant(mpc.cloud.points_m, scene.base_T_plant.apply(gt.points))
+    metrics["share_far_from_plant"] = share
+    metrics["distance_to_plant_p99_m"] = p99
     metrics["wall_time_s"] = time.perf_counter() - t0
     return metrics
 

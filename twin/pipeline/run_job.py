@@ -38,7 +38,7 @@ from twin import manifest
 from twin.config import Scenario, StudyConfig, load_scenario
 from twin.errors import ConfigError
 from twin.outputs import RunDir
-from twin.pipeline.stage_cache import StageCache, StageOutput, StageSpec
+from twin.pipeline.stage_cache import Builder, StageCache, StageOutput, StageSpec
 
 __all__ = ["FAST", "REQUIRED_METRICS", "run_twin", "study_seeds"]
 
@@ -115,6 +115,8 @@ _NEREF_SOURCES = (
 _MPC_SOURCES = (
     "twin/pipeline/run_calibration.py",
     "twin/pipeline/mpc.py",
+    "twin/pipeline/acquire.py",
+    "twin/pipeline/acquire_job.py",
     "twin/pipeline/evaluate.py",
     "twin/viz/mpc_figures.py",
     "algorithms/calibration",
@@ -207,28 +209,32 @@ def _settings(scenario: Scenario, fast: bool) -> _Settings:
     return s
 
 
-Builder = Callable[[Path], Mapping[str, object]]
-
-
-def _nested(command: str, build: Builder, *, overwrite: bool = False) -> Builder:
+@dataclasses.dataclass(frozen=True)
+class _Nested:
     """A stage builder that runs another command's job (``twin acquire``, ``twin neref
     dataset|train``) as that command: its :class:`RunDir` folders inside the stage belong to
     a nested invocation of ``command`` (so they accept the command's own nested folders), and
     a failure or interrupt marks them ``failed``/``interrupted`` before it propagates.
     ``overwrite``: the nested job may reopen its own folder (``twin neref dataset`` opens its
     output folder twice, the second time without the scenario, which the usual rules refuse;
-    the stage's folder is new and empty, so nothing else can be overwritten)."""
+    the stage's folder is new and empty, so nothing else can be overwritten). Picklable
+    (``build`` a ``functools.partial`` of a module-level function), so that independent
+    stages can be built on worker processes."""
 
-    def wrapped(folder: Path) -> Mapping[str, object]:
-        with manifest.invocation(command, {"stage": folder.name}, overwrite=overwrite) as inv:
+    command: str
+    build: Builder
+    overwrite: bool = False
+
+    def __call__(self, folder: Path) -> Mapping[str, object]:
+        with manifest.invocation(
+            self.command, {"stage": folder.name}, overwrite=self.overwrite
+        ) as inv:
             try:
-                return build(folder)
+                return self.build(folder)
             except BaseException as exc:
                 status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
                 manifest.abandon_runs(inv, status, f"{type(exc).__name__}: {exc}")
                 raise
-
-    return wrapped
 
 
 def _progress(quiet: bool, total: int) -> tuple[Any, Callable[[str, str], None]]:
@@ -245,9 +251,18 @@ def _progress(quiet: bool, total: int) -> tuple[Any, Callable[[str, str], None]]
 
 
 def run_twin(
-    scenario_path: str | Path, out: str | Path, *, fast: bool = False, quiet: bool = False
+    scenario_path: str | Path,
+    out: str | Path,
+    *,
+    fast: bool = False,
+    quiet: bool = False,
+    workers: int = 2,
 ) -> dict[str, object]:
-    """Run the whole experiment of ``scenario_path`` into ``out`` (module docstring)."""
+    """Run the whole experiment of ``scenario_path`` into ``out`` (module docstring).
+    ``workers``: processes that build independent stages at once (the plants' acquisitions
+    and the reference acquisition; the plants' 3DMPCs); 1 builds every stage here."""
+    if workers < 1:
+        raise ConfigError(f"--workers {workers}: allowed 1 or more")
     t_start = time.perf_counter()
     scenario = load_scenario(str(scenario_path))
     st = _settings(scenario, fast)
@@ -267,7 +282,7 @@ def run_twin(
     bar, on_event = _progress(quiet, n_stages)
     cache = StageCache(run.path / "stages", on_event)
     try:
-        outputs = _run_stages(cache, scenario, scenario_path, st, seeds, base)
+        outputs = _run_stages(cache, scenario, scenario_path, st, seeds, base, workers)
     finally:
         bar.close()
     return _finish(run, scenario, st, seeds, outputs, cache, t_start)
@@ -280,11 +295,17 @@ def _run_stages(
     st: _Settings,
     seeds: list[int],
     base: dict[str, object],
+    workers: int,
 ) -> dict[str, StageOutput]:
+    """Every stage in dependency order; the independent ones of a group (every plant's
+    acquisition and the reference acquisition; every plant's 3DMPC) on ``workers``
+    processes."""
     from twin.pipeline import run_acquisition as ra
     from twin.pipeline import run_calibration as rc
+    from twin.pipeline.neref_dataset_job import PANEL_NAME
+    from twin.pipeline.neref_jobs import CHECKPOINT_NAME
 
-    out: dict[str, StageOutput] = {}
+    jobs: list[tuple[StageSpec, Builder]] = []
     for i, seed in enumerate(seeds):
         views = st.scenario_views if i == 0 else st.study_views
         spec = StageSpec(
@@ -293,29 +314,24 @@ def _run_stages(
             sources=_ACQ_SOURCES,
         )
         build: Builder = (
-            functools.partial(_acquire_scenario_plant, scenario_path, views)
+            functools.partial(_acquire_scenario_plant, str(scenario_path), views)
             if i == 0
             else functools.partial(_acquire_study_plant, scenario, seed, views)
         )
-        out[spec.name] = cache.run(spec, _nested("acquire", build))
-    ref = cache.run(
-        StageSpec(
-            "reference",
-            {"scenario": base, "azimuth_step_deg": st.azimuth_step_deg, "stride": st.pixel_stride},
-            sources=_REFERENCE_SOURCES,
-        ),
-        _nested(
-            "neref dataset",
-            lambda f: ra.acquire_reference(
-                scenario_path,
-                f,
-                azimuth_step_deg=st.azimuth_step_deg,
-                pixel_stride=st.pixel_stride,
-            ),
-            overwrite=True,
-        ),
+        jobs.append((spec, _Nested("acquire", build)))
+    ref_spec = StageSpec(
+        "reference",
+        {"scenario": base, "azimuth_step_deg": st.azimuth_step_deg, "stride": st.pixel_stride},
+        sources=_REFERENCE_SOURCES,
     )
-    out["reference"] = ref
+    ref_build = functools.partial(
+        _acquire_reference, str(scenario_path), st.azimuth_step_deg, st.pixel_stride
+    )
+    # the reference tour is the longest single stage: started first
+    jobs.insert(0, (ref_spec, _Nested("neref dataset", ref_build, overwrite=True)))
+    built = cache.run_all(jobs, workers)
+    out: dict[str, StageOutput] = {o.name: o for o in built}
+    ref = out["reference"]
     dataset = ref.path / ra.DATASET
     neref = cache.run(
         StageSpec(
@@ -328,24 +344,21 @@ def _run_stages(
             inputs=(ref,),
             sources=_NEREF_SOURCES,
         ),
-        _nested(
+        _Nested(
             "neref train",
-            lambda f: ra.train_reference_field(
-                ref.path / ra.DATASET,
-                f,
-                model=st.neref_model,
-                max_time_s=st.neref_max_time_s,
-                max_epochs=st.neref_max_epochs,
+            functools.partial(
+                _train_reference_field,
+                dataset,
+                st.neref_model,
+                st.neref_max_time_s,
+                st.neref_max_epochs,
             ),
         ),
     )
     out["neref"] = neref
-    from twin.pipeline.neref_dataset_job import PANEL_NAME
-    from twin.pipeline.neref_jobs import CHECKPOINT_NAME
-
     panel = dataset / PANEL_NAME
     panel_reason = _panel_reason(ref)
-    mpcs: list[StageOutput] = []
+    mpc_jobs: list[tuple[StageSpec, Builder]] = []
     for i, seed in enumerate(seeds):
         acq = out[f"acquire-s{seed}"]
         spec = StageSpec(
@@ -361,25 +374,23 @@ def _run_stages(
             inputs=(acq, ref, neref),
             sources=_MPC_SOURCES,
         )
-        mpc = cache.run(
-            spec,
-            functools.partial(
-                _plant_mpc,
-                scenario=scenario,
-                seed=seed,
-                recording=acq.path / ra.RECORDING,
-                panel_npz=panel if panel.is_file() else None,
-                panel_missing_reason=panel_reason,
-                checkpoint=neref.path / ra.TRAINING / CHECKPOINT_NAME,
-                dataset_dir=dataset,
-                reference_grid_step_deg=st.azimuth_step_deg,
-                n_rois=st.rois_per_plant,
-                roi_radius_m=st.roi_radius_m,
-                write_rerun=i == 0,
-            ),
+        mpc_build = functools.partial(
+            _plant_mpc,
+            scenario=scenario,
+            seed=seed,
+            recording=acq.path / ra.RECORDING,
+            panel_npz=panel if panel.is_file() else None,
+            panel_missing_reason=panel_reason,
+            checkpoint=neref.path / ra.TRAINING / CHECKPOINT_NAME,
+            dataset_dir=dataset,
+            reference_grid_step_deg=st.azimuth_step_deg,
+            n_rois=st.rois_per_plant,
+            roi_radius_m=st.roi_radius_m,
+            write_rerun=i == 0,
         )
-        out[spec.name] = mpc
-        mpcs.append(mpc)
+        mpc_jobs.append((spec, mpc_build))
+    mpcs = cache.run_all(mpc_jobs, workers)
+    out |= {m.name: m for m in mpcs}
     _, bands = rc.recorded_captures(out[f"acquire-s{seeds[0]}"].path / ra.RECORDING)
     out["study"] = cache.run(
         StageSpec(
@@ -398,6 +409,26 @@ def _run_stages(
         ),
     )
     return out
+
+
+def _acquire_reference(
+    scenario_path: str, azimuth_step_deg: float, pixel_stride: int, folder: Path
+) -> Mapping[str, object]:
+    from twin.pipeline.run_acquisition import acquire_reference
+
+    return acquire_reference(
+        scenario_path, folder, azimuth_step_deg=azimuth_step_deg, pixel_stride=pixel_stride
+    )
+
+
+def _train_reference_field(
+    dataset: Path, model: str, max_time_s: float, max_epochs: int | None, folder: Path
+) -> Mapping[str, object]:
+    from twin.pipeline.run_acquisition import train_reference_field
+
+    return train_reference_field(
+        dataset, folder, model=model, max_time_s=max_time_s, max_epochs=max_epochs
+    )
 
 
 def _acquire_scenario_plant(
@@ -478,7 +509,14 @@ def _finish(
         for k, v in study.metrics.items()
         if k not in m and k != "wall_time_s" and isinstance(v, (int, float, str))
     }
-    for k in ("refl_rmse_hr", "refl_rmse_fr", "ed_range_hr", "ed_range_fr"):
+    for k in (
+        "refl_rmse_hr",
+        "refl_rmse_fr",
+        "ed_range_hr",
+        "ed_range_fr",
+        "share_far_from_plant",
+        "distance_to_plant_p99_m",
+    ):
         m[f"{k}_scenario_plant"] = main_mpc.metrics.get(k, np.nan)
     mpcs = [outputs[f"mpc-s{s}"] for s in seeds]
     totals: dict[str, int] = {}

@@ -32,7 +32,15 @@ from pathlib import Path
 from twin.errors import TwinError
 from twin.outputs import atomic_write
 
-__all__ = ["MARKER", "StageCache", "StageOutput", "StageSpec", "source_hash"]
+__all__ = [
+    "MARKER",
+    "Builder",
+    "StageCache",
+    "StageOutput",
+    "StageSpec",
+    "build_stage",
+    "source_hash",
+]
 
 MARKER = "stage.json"
 PARTIAL = ".partial"
@@ -141,40 +149,106 @@ class StageCache:
             spec.name, key, folder, dict(marker.get("metrics", {})), True, marker["build_time_s"]
         )
 
-    def run(self, spec: StageSpec, build: Callable[[Path], Mapping[str, object]]) -> StageOutput:
+    def run(self, spec: StageSpec, build: Builder) -> StageOutput:
         """Reuse the finished stage of ``spec``'s key, or build it: ``build(folder)`` writes
         its outputs into an empty partial folder and returns its flat metrics."""
-        found = self.lookup(spec)
-        if found is not None:
-            self.on_event(spec.name, "reused")
-            self.outputs.append(found)
-            return found
-        key = spec.key()
-        final = self._folder(spec.name, key)
-        partial = self.root / PARTIAL / final.name
-        if partial.exists():
-            shutil.rmtree(partial)  # an interrupted earlier build of the same key
-        partial.mkdir(parents=True)
-        self.on_event(spec.name, "building")
-        t0 = time.perf_counter()
-        metrics = dict(build(partial))
-        dt = time.perf_counter() - t0
-        marker = {
-            "name": spec.name,
-            "key": key,
-            "config": spec.config,
-            "inputs": {i.name: i.key for i in spec.inputs},
-            "sources": list(spec.sources),
-            "build_time_s": dt,
-            "completed_unix_s": time.time(),
-            "metrics": metrics,
-        }
-        text = json.dumps(marker, indent=1, sort_keys=True, default=str)
-        atomic_write(partial / MARKER, lambda p: p.write_text(text))
-        if final.exists():  # a stale folder without a valid marker
-            shutil.rmtree(final)
-        os.replace(partial, final)
-        out = StageOutput(spec.name, key, final, metrics, False, dt)
-        self.on_event(spec.name, "built")
-        self.outputs.append(out)
-        return out
+        return self.run_all([(spec, build)])[0]
+
+    def run_all(
+        self, jobs: Sequence[tuple[StageSpec, Builder]], workers: int = 1
+    ) -> list[StageOutput]:
+        """:meth:`run` for independent stages (none reads another's output), in order: the
+        finished ones reused, the others built here (``workers`` ≤ 1) or on up to ``workers``
+        spawned processes (each ``build`` then must be picklable: a module-level function or
+        a ``functools.partial`` of one). A failed build raises after the builds already
+        running have finished, and each of those is kept (a re-run reuses them); the builds
+        not yet started are not run."""
+        results: list[StageOutput | None] = [None] * len(jobs)
+        todo: list[int] = []
+        for i, (spec, _) in enumerate(jobs):
+            found = self.lookup(spec)
+            if found is not None:
+                self.on_event(spec.name, "reused")
+                results[i] = found
+            else:
+                todo.append(i)
+        if workers <= 1 or len(todo) <= 1:
+            for i in todo:
+                spec, build = jobs[i]
+                self.on_event(spec.name, "building")
+                results[i] = build_stage(self.root, spec, build)
+                self.on_event(spec.name, "built")
+        else:
+            self._build_in_processes(jobs, todo, results, workers)
+        done = [r for r in results if r is not None]
+        assert len(done) == len(jobs)
+        self.outputs.extend(done)
+        return done
+
+    def _build_in_processes(
+        self,
+        jobs: Sequence[tuple[StageSpec, Builder]],
+        todo: Sequence[int],
+        results: list[StageOutput | None],
+        workers: int,
+    ) -> None:
+        import multiprocessing
+        from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx) as pool:
+            futures = {}
+            for i in todo:
+                spec, build = jobs[i]
+                futures[pool.submit(build_stage, self.root, spec, build)] = i
+                self.on_event(spec.name, "building")
+            pending = set(futures)
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_EXCEPTION)
+                for f in finished:
+                    if f.exception() is None:
+                        results[futures[f]] = f.result()
+                        self.on_event(jobs[futures[f]][0].name, "built")
+                failed = [f for f in finished if f.exception() is not None]
+                if failed:
+                    for f in pending:
+                        f.cancel()
+                    wait(pending)  # the builds already running finish and are kept
+                    exc = failed[0].exception()
+                    assert exc is not None
+                    raise exc
+
+
+Builder = Callable[[Path], Mapping[str, object]]
+"""A stage's build: ``build(folder)`` writes its outputs into ``folder`` and returns its flat
+metrics."""
+
+
+def build_stage(root: Path, spec: StageSpec, build: Builder) -> StageOutput:
+    """Build ``spec``'s stage under the cache ``root``: in an empty partial folder, its marker
+    written last, then renamed into place in one ``os.replace`` (module docstring)."""
+    key = spec.key()
+    final = root / f"{spec.name}-{key[:16]}"
+    partial = root / PARTIAL / final.name
+    if partial.exists():
+        shutil.rmtree(partial)  # an interrupted earlier build of the same key
+    partial.mkdir(parents=True)
+    t0 = time.perf_counter()
+    metrics = dict(build(partial))
+    dt = time.perf_counter() - t0
+    marker = {
+        "name": spec.name,
+        "key": key,
+        "config": spec.config,
+        "inputs": {i.name: i.key for i in spec.inputs},
+        "sources": list(spec.sources),
+        "build_time_s": dt,
+        "completed_unix_s": time.time(),
+        "metrics": metrics,
+    }
+    text = json.dumps(marker, indent=1, sort_keys=True, default=str)
+    atomic_write(partial / MARKER, lambda p: p.write_text(text))
+    if final.exists():  # a stale folder without a valid marker
+        shutil.rmtree(final)
+    os.replace(partial, final)
+    return StageOutput(spec.name, key, final, metrics, False, dt)
