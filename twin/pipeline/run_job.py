@@ -281,11 +281,12 @@ def run_twin(
     n_stages = len(seeds) * 2 + 3
     bar, on_event = _progress(quiet, n_stages)
     cache = StageCache(run.path / "stages", on_event)
+    walls: dict[str, float] = {}
     try:
-        outputs = _run_stages(cache, scenario, scenario_path, st, seeds, base, workers)
+        outputs = _run_stages(cache, scenario, scenario_path, st, seeds, base, workers, walls)
     finally:
         bar.close()
-    return _finish(run, scenario, st, seeds, outputs, cache, t_start)
+    return _finish(run, scenario, st, seeds, outputs, cache, t_start, workers, walls)
 
 
 def _run_stages(
@@ -296,10 +297,11 @@ def _run_stages(
     seeds: list[int],
     base: dict[str, object],
     workers: int,
+    walls: dict[str, float],
 ) -> dict[str, StageOutput]:
     """Every stage in dependency order; the independent ones of a group (every plant's
     acquisition and the reference acquisition; every plant's 3DMPC) on ``workers``
-    processes."""
+    processes. ``walls``: each group's wall time [s] (this run's, reused stages included)."""
     from twin.pipeline import run_acquisition as ra
     from twin.pipeline import run_calibration as rc
     from twin.pipeline.neref_dataset_job import PANEL_NAME
@@ -329,10 +331,13 @@ def _run_stages(
     )
     # the reference tour is the longest single stage: started first
     jobs.insert(0, (ref_spec, _Nested("neref dataset", ref_build, overwrite=True)))
+    t0 = time.perf_counter()
     built = cache.run_all(jobs, workers)
+    walls["acquisitions"] = time.perf_counter() - t0
     out: dict[str, StageOutput] = {o.name: o for o in built}
     ref = out["reference"]
     dataset = ref.path / ra.DATASET
+    t0 = time.perf_counter()
     neref = cache.run(
         StageSpec(
             "neref",
@@ -356,6 +361,7 @@ def _run_stages(
         ),
     )
     out["neref"] = neref
+    walls["neref"] = time.perf_counter() - t0
     panel = dataset / PANEL_NAME
     panel_reason = _panel_reason(ref)
     mpc_jobs: list[tuple[StageSpec, Builder]] = []
@@ -389,9 +395,12 @@ def _run_stages(
             write_rerun=i == 0,
         )
         mpc_jobs.append((spec, mpc_build))
+    t0 = time.perf_counter()
     mpcs = cache.run_all(mpc_jobs, workers)
+    walls["mpcs"] = time.perf_counter() - t0
     out |= {m.name: m for m in mpcs}
     _, bands = rc.recorded_captures(out[f"acquire-s{seeds[0]}"].path / ra.RECORDING)
+    t0 = time.perf_counter()
     out["study"] = cache.run(
         StageSpec(
             "study",
@@ -408,6 +417,7 @@ def _run_stages(
             max_components=st.max_components,
         ),
     )
+    walls["study"] = time.perf_counter() - t0
     return out
 
 
@@ -479,6 +489,8 @@ def _finish(
     outputs: dict[str, StageOutput],
     cache: StageCache,
     t_start: float,
+    workers: int,
+    walls: dict[str, float],
 ) -> dict[str, object]:
     from twin.pipeline import run_calibration as rc
     from twin.viz.run_report import write_report
@@ -533,13 +545,20 @@ def _finish(
     m["fr_available"] = not fr_missing
     m["fr_unavailable_reason"] = fr_missing[0] if fr_missing else ""
     groups = {"acquire": 0.0, "reference": 0.0, "neref": 0.0, "mpc": 0.0, "study": 0.0}
+    cpu = dict.fromkeys(groups, 0.0)
     for o in cache.outputs:
         kind = o.name.split("-")[0]
         groups[kind] = groups.get(kind, 0.0) + float(o.build_time_s)
+        cpu[kind] = cpu.get(kind, 0.0) + float(o.build_cpu_s)
         m[f"stage_{o.name}_s"] = float(o.build_time_s)
+        m[f"stage_{o.name}_cpu_s"] = float(o.build_cpu_s)
         m[f"stage_{o.name}_reused"] = o.reused
     for kind, t in groups.items():
-        m[f"time_{kind}_s"] = t
+        m[f"time_{kind}_s"] = t  # summed over the group's stages (parallel builds overlap)
+        m[f"cpu_{kind}_s"] = cpu[kind]
+    m["workers"] = workers
+    for group, t in walls.items():
+        m[f"wall_{group}_s"] = t
     m["stages_built"] = sum(not o.reused for o in cache.outputs)
     m["stages_reused"] = sum(o.reused for o in cache.outputs)
     run.write_with("mpc.ply", lambda p: shutil.copyfile(main_mpc.file(rc.MPC_PLY), p))

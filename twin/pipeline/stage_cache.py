@@ -82,7 +82,8 @@ def source_hash(sources: Sequence[str], root: Path = REPO_ROOT) -> str:
 @dataclass(frozen=True)
 class StageOutput:
     """A finished stage: where its outputs are, its key, its metrics, whether this run reused
-    it and how long it took to build [s] (when it was built, in whichever run built it)."""
+    it and how long it took to build [s] (when it was built, in whichever run built it:
+    ``build_time_s`` wall, ``build_cpu_s`` CPU)."""
 
     name: str
     key: str
@@ -90,6 +91,10 @@ class StageOutput:
     metrics: dict[str, object]
     reused: bool
     build_time_s: float
+    build_cpu_s: float = float("nan")
+    """CPU time of the process that built it, over the build [s] (its own threads; a
+    stage's own worker processes are not counted): with stages built in parallel a steadier
+    measure of a stage's work than its wall time."""
 
     def file(self, name: str) -> Path:
         return self.path / name
@@ -146,7 +151,13 @@ class StageCache:
         if marker.get("key") != key:
             return None
         return StageOutput(
-            spec.name, key, folder, dict(marker.get("metrics", {})), True, marker["build_time_s"]
+            spec.name,
+            key,
+            folder,
+            dict(marker.get("metrics", {})),
+            True,
+            marker["build_time_s"],
+            float(marker.get("build_cpu_s", float("nan"))),
         )
 
     def run(self, spec: StageSpec, build: Builder) -> StageOutput:
@@ -233,9 +244,9 @@ def build_stage(root: Path, spec: StageSpec, build: Builder) -> StageOutput:
     if partial.exists():
         shutil.rmtree(partial)  # an interrupted earlier build of the same key
     partial.mkdir(parents=True)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     metrics = dict(build(partial))
-    dt = time.perf_counter() - t0
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
     marker = {
         "name": spec.name,
         "key": key,
@@ -243,6 +254,7 @@ def build_stage(root: Path, spec: StageSpec, build: Builder) -> StageOutput:
         "inputs": {i.name: i.key for i in spec.inputs},
         "sources": list(spec.sources),
         "build_time_s": dt,
+        "build_cpu_s": cpu,
         "completed_unix_s": time.time(),
         "metrics": metrics,
     }
@@ -251,4 +263,4 @@ def build_stage(root: Path, spec: StageSpec, build: Builder) -> StageOutput:
     if final.exists():  # a stale folder without a valid marker
         shutil.rmtree(final)
     os.replace(partial, final)
-    return StageOutput(spec.name, key, final, metrics, False, dt)
+    return StageOutput(spec.name, key, final, metrics, False, dt, cpu)
