@@ -180,6 +180,28 @@ def test_study_runner_recovers_a_linear_spad_signal_and_fr_scaling_hurts() -> No
     assert pear.shape == (25,) and pear[7] > 0.9 > pear[24]
 
 
+def test_the_true_spectra_are_the_studys_reference_where_given() -> None:
+    """A study given the true spectra fits them as a third method (``truth``): a noiseless
+    linear SPAD signal is recovered almost exactly; without them there is no ``truth``."""
+    import dataclasses
+
+    samples = _study_samples(noise=0.01)
+    rng = np.random.default_rng(1)
+    band = np.linspace(0, 1, 25)
+    truth = [
+        dataclasses.replace(
+            s,
+            spectrum_truth=0.5 - 0.006 * s.spad * np.exp(-(((band - 0.3) / 0.2) ** 2))
+            + rng.normal(0, 1e-5, 25),
+        )
+        for s in samples
+    ]
+    m = run_spad_study(truth).metrics()
+    assert m["spad_r2_truth"] > 0.999 and m["spad_rmse_truth"] < 0.3
+    assert m["spad_r2_hr"] == run_spad_study(samples).metrics()["spad_r2_hr"]  # unchanged
+    assert np.isnan(run_spad_study(samples).metrics()["spad_r2_truth"])
+
+
 def test_study_runner_refuses_too_few_rois() -> None:
     with pytest.raises(ValueError, match="at least 60 required"):
         run_spad_study(_study_samples(n_plants=5))

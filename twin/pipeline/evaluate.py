@@ -46,6 +46,9 @@ __all__ = [
 ]
 
 METHODS = ("hr", "fr")
+STUDY_METHODS = (*METHODS, "truth")
+"""The SPAD study's inputs: the two calibrations and, as the twin's reference, the leaves'
+true reflectance (what the PLSR gives with a perfect calibration; no rig has it)."""
 
 
 def leaf_band_reflectance(plant: object, bands: Sequence[Band]) -> NDArray[np.float64]:
@@ -166,6 +169,7 @@ class PlantEvaluation:
                 r.spad,
                 r.fused.get("hr"),
                 r.fused.get("fr"),
+                np.asarray(r.truth, dtype=np.float64),
             )
             for r in self.rois
         ]
@@ -232,6 +236,9 @@ class RoiSample:
     spad: float
     spectrum_hr: NDArray[np.float64] | None
     spectrum_fr: NDArray[np.float64] | None
+    spectrum_truth: NDArray[np.float64] | None = None
+    """The leaf's true band reflectance (the twin's ground truth; no rig has it): the study's
+    reference of what a perfect calibration would give (:data:`STUDY_METHODS`)."""
 
 
 @dataclass(frozen=True)
@@ -251,7 +258,7 @@ class StudyResult:
         """``spad_r2_<m>``/``spad_rmse_<m>`` (mean over species) and per species
         ``spad_r2_<m>_<species>``, ``spad_rmse_<m>_<species>``, ``study_rois_<species>``."""
         out: dict[str, float] = {}
-        for m in METHODS:
+        for m in STUDY_METHODS:
             r2 = [s.plsr[m].r2 for s in self.species.values() if m in s.plsr]
             rm = [s.plsr[m].rmse for s in self.species.values() if m in s.plsr]
             out[f"spad_r2_{m}"] = float(np.mean(r2)) if r2 else float("nan")
@@ -270,7 +277,7 @@ def _xy(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.str_]]:
     rows: list[tuple[NDArray[np.float64], float, str]] = []
     for s in samples:
-        spectrum = s.spectrum_hr if method == "hr" else s.spectrum_fr
+        spectrum = getattr(s, f"spectrum_{method}")
         if spectrum is not None and np.all(np.isfinite(spectrum)):
             rows.append((spectrum, s.spad, s.plant_id))
     if not rows:
@@ -285,7 +292,8 @@ def _xy(
 def run_spad_study(
     samples: Sequence[RoiSample], *, min_rois: int = 60, max_components: int = 10
 ) -> StudyResult:
-    """Leave-plants-out PLSR of SPAD on FR and HR ROI spectra, per species, and per-band
+    """Leave-plants-out PLSR of SPAD on FR and HR ROI spectra (and on the true spectra, the
+    twin's reference, where the samples carry them), per species, and per-band
     Pearson |r| (eq. (4)). A species with fewer than ``min_rois`` usable ROIs raises
     ValueError (the issue's floor for a result that means something)."""
     out: dict[str, SpeciesStudy] = {}
@@ -293,7 +301,7 @@ def run_spad_study(
         sub = [s for s in samples if s.species == species]
         plsr: dict[str, PLSRResult] = {}
         pear: dict[str, NDArray[np.float64]] = {}
-        for m in METHODS:
+        for m in STUDY_METHODS:
             x, y, g = _xy(sub, m)
             if len(y) == 0:
                 continue

@@ -455,6 +455,7 @@ def study_stage(
                     float(r["spad"][i]),
                     hr if np.all(np.isfinite(hr)) else None,
                     fr if np.all(np.isfinite(fr)) else None,
+                    np.asarray(r["truth"][i], dtype=np.float64),
                 )
             )
             labels.append(f"{r['plant_id'][i]}:{int(r['leaf_id'][i])}")
@@ -472,7 +473,7 @@ def study_stage(
     metrics |= unusable
     study = run_spad_study(samples, min_rois=min_rois, max_components=max_components)
     metrics |= study.metrics()
-    for m in ("hr", "fr"):
+    for m in ("hr", "fr", "truth"):
         metrics.setdefault(f"spad_r2_{m}", np.nan)
         metrics.setdefault(f"spad_rmse_{m}", np.nan)
         k = [float(np.mean(s.plsr[m].components)) for s in study.species.values() if m in s.plsr]

@@ -73,11 +73,18 @@ def _side_view(
         vmax=vmax,
         linewidths=0,
     )
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("z [m]")
+    _label_side_view(ax)
     ax.set_title(title, fontsize=10)
     return sc
+
+
+def _label_side_view(ax: Any) -> None:
+    """Equal axes, x below, z on the leftmost panel only (the panels share z)."""
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    spec = ax.get_subplotspec()
+    if spec is None or spec.is_first_col():
+        ax.set_ylabel("z [m]")
 
 
 def plot_band_map(
@@ -104,7 +111,7 @@ def plot_band_map(
         vals = np.asarray(refl, dtype=np.float64)[:, band]
         fin = vals[np.isfinite(vals)]
         spread = (
-            f"; 5-95 %: {np.percentile(fin, 5):.2f}-{np.percentile(fin, 95):.2f}"
+            f"\n5-95 %: {np.percentile(fin, 5):.2f}-{np.percentile(fin, 95):.2f}"
             if fin.size
             else ""
         )
@@ -147,24 +154,31 @@ def plot_roi_errors(
 
 
 def plot_plsr(path: str | Path, results: dict[str, dict[str, Any]]) -> Path:
-    """Figure 11-like: ``results[species][method]`` is a PLSRResult; one panel per pair."""
+    """Figure 11-like: ``results[species][method]`` is a PLSRResult; one panel per pair (FR,
+    HR, and the true reflectance as the twin's reference where present)."""
     plt = _plt()
     species = list(results)
+    methods = [m for m in ("fr", "hr", "truth") if any(m in r for r in results.values())]
     fig, axes = plt.subplots(
-        len(species), 2, figsize=(8, 3.8 * len(species)), dpi=110, squeeze=False
+        len(species),
+        len(methods),
+        figsize=(4 * len(methods), 3.8 * len(species)),
+        dpi=110,
+        squeeze=False,
     )
     for i, sp in enumerate(species):
-        for j, m in enumerate(("fr", "hr")):
+        for j, m in enumerate(methods):
             ax = axes[i, j]
             res = results[sp].get(m)
             if res is None:
                 ax.set_axis_off()
                 continue
+            name = "true reflectance (reference)" if m == "truth" else m.upper()
             lo = float(min(res.observed.min(), res.predicted.min()))
             hi = float(max(res.observed.max(), res.predicted.max()))
             ax.scatter(res.observed, res.predicted, s=8)
             ax.plot([lo, hi], [lo, hi], "k--", lw=1)
-            ax.set_title(f"{sp} {m.upper()}: R² {res.r2:.2f}, RMSE {res.rmse:.2f}", fontsize=10)
+            ax.set_title(f"{sp} {name}:\nR² {res.r2:.2f}, RMSE {res.rmse:.2f}", fontsize=10)
             ax.set_xlabel("observed SPAD")
             ax.set_ylabel("predicted SPAD")
     return _save(fig, path)
@@ -179,11 +193,10 @@ def plot_pearson(
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
     for sp, per in pearson_abs.items():
-        for m, style in (("fr", "--"), ("hr", "-")):
+        for m, style in (("fr", "--"), ("hr", "-"), ("truth", ":")):
             if m in per:
-                ax.plot(
-                    centres_nm, np.asarray(per[m]), style, marker=".", label=f"{sp} {m.upper()}"
-                )
+                name = "true reflectance (reference)" if m == "truth" else m.upper()
+                ax.plot(centres_nm, np.asarray(per[m]), style, marker=".", label=f"{sp} {name}")
     ax.set_xlabel("band centre [nm]")
     ax.set_ylabel("|Pearson r| with SPAD")
     ax.set_ylim(0, 1)
@@ -200,7 +213,7 @@ def plot_spad_map(path: str | Path, points_m: ArrayLike, rgb: ArrayLike, spad: A
     fig, axes = plt.subplots(1, 2, figsize=(10, 5), dpi=110, sharey=True)
     order = np.argsort(pts[:, 1])[::-1]
     axes[0].scatter(pts[order, 0], pts[order, 2], c=col[order], s=1.5, linewidths=0)
-    axes[0].set_aspect("equal")
+    _label_side_view(axes[0])
     axes[0].set_title("RGB", fontsize=10)
     fin = s[np.isfinite(s)]
     lo, hi = (np.percentile(fin, 2), np.percentile(fin, 98)) if fin.size else (0, 1)

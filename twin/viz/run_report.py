@@ -40,6 +40,8 @@ ROWS: tuple[tuple[str, str], ...] = (
     ("spad_r2_fr", "SPAD PLSR R², FR"),
     ("spad_rmse_hr", "SPAD PLSR RMSE, HR"),
     ("spad_rmse_fr", "SPAD PLSR RMSE, FR"),
+    ("spad_r2_truth", "SPAD PLSR R², true reflectance (the twin's reference; no rig has it)"),
+    ("spad_rmse_truth", "SPAD PLSR RMSE, true reflectance (reference)"),
     ("neref_r2", "NeREF R² (test split)"),
     ("neref_rmse", "NeREF RMSE (test split, normalised DN)"),
     ("coverage_rgb", "coverage eq. (5), RGB"),
