@@ -5,6 +5,7 @@ changes the key, and an interrupted or failed build never looks finished."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -148,3 +149,64 @@ def test_a_failed_worker_build_raises_and_keeps_the_finished_stages(tmp_path) ->
     assert StageCache(tmp_path).lookup(jobs[0][0]) is not None  # kept: a re-run reuses it
     assert StageCache(tmp_path).lookup(jobs[1][0]) is None
     assert not list(tmp_path.glob("bad-*"))  # the failed stage never looks finished
+
+
+def test_pool_workers_die_with_their_parent(tmp_path) -> None:
+    """A parent killed by SIGKILL (no chance to clean up) takes its pool's busy workers with
+    it (Linux: PR_SET_PDEATHSIG), instead of leaving them running their task."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("PR_SET_PDEATHSIG is Linux's")
+    pid_file = tmp_path / "worker.pid"
+    code = (
+        "import os, time, sys\n"
+        "from twin.process_pool import spawn_pool\n"
+        "from tests.test_stage_cache import _sleep_and_report\n"
+        f"pool = spawn_pool(1)\nf = pool.submit(_sleep_and_report, {str(pid_file)!r})\n"
+        "time.sleep(600)\n"
+    )
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": f"{root}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    parent = subprocess.Popen([sys.executable, "-c", code], cwd=root, env=env)
+    try:
+        t0 = time.monotonic()
+        while not pid_file.is_file() and time.monotonic() - t0 < 60:
+            time.sleep(0.1)
+        assert pid_file.is_file(), "the worker never started"
+        worker = int(pid_file.read_text())
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait()
+        t0 = time.monotonic()
+        while _alive(worker) and time.monotonic() - t0 < 10:
+            time.sleep(0.05)
+        assert not _alive(worker), "the worker outlived its parent"
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+
+
+def _sleep_and_report(path: str) -> None:
+    import os
+    import time
+
+    Path(path).write_text(str(os.getpid()))
+    time.sleep(600)
+
+
+def _alive(pid: int) -> bool:
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie (exited, not yet reaped by init) counts as dead
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False

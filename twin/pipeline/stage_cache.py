@@ -203,11 +203,11 @@ class StageCache:
         results: list[StageOutput | None],
         workers: int,
     ) -> None:
-        import multiprocessing
-        from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+        from concurrent.futures import FIRST_EXCEPTION, wait
 
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx) as pool:
+        from twin.process_pool import spawn_pool
+
+        with spawn_pool(min(workers, len(todo))) as pool:
             futures = {}
             for i in todo:
                 spec, build = jobs[i]
