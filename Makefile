@@ -1,6 +1,6 @@
 # Two commands do all the set-up on a fresh Debian machine with Python 3.11 (as root):
-#   make run    builds the environment if needed, then runs the main job (twin acquire, the
-#               pipeline verified end to end; twin run once it is) on the default scenario
+#   make run    builds the environment if needed, then runs the main job (twin run, the
+#               seed's whole experiment) on the default scenario
 #   make test   builds the environment if needed, then runs the default test suite
 # and beside them:
 #   make lint       ruff check .
@@ -32,7 +32,7 @@ $(VENV)/.installed: pyproject.toml
 setup: $(VENV)/.installed
 
 run: $(VENV)/.installed
-	$(VENV)/bin/twin acquire $(SCENARIO) --out $(OUT)
+	$(VENV)/bin/twin run $(SCENARIO) --out $(OUT)
 
 test: $(VENV)/.installed
 	$(VENV)/bin/python -m pytest
