@@ -1,6 +1,6 @@
 # Two commands do all the set-up on a fresh Debian machine with Python 3.11 (as root):
-#   make run    builds the environment if needed, then runs the main job (twin acquire, the
-#               pipeline verified end to end; twin run once it is) on the default scenario
+#   make run    builds the environment if needed, then runs the main job (twin run, the
+#               seed's whole experiment) on the default scenario
 #   make test   builds the environment if needed, then runs the default test suite
 # and beside them:
 #   make lint       ruff check .
@@ -18,6 +18,11 @@ export RERUN_ANALYTICS ?= 0
 $(VENV)/.installed: pyproject.toml
 	@dpkg -s libusb-1.0-0 >/dev/null 2>&1 || apt-get install -y -q libusb-1.0-0 \
 		|| (apt-get update -q && apt-get install -y -q libusb-1.0-0)
+	@# headless Chromium for the report's browser test (Debian's package); the test skips
+	@# with its reason where it cannot be installed (no root, no Debian)
+	@command -v chromium >/dev/null 2>&1 || apt-get install -y -q chromium \
+		|| (apt-get update -q && apt-get install -y -q chromium) \
+		|| echo "chromium not installed: the report's browser test will be skipped"
 	$(PY) -m venv $(VENV)
 	$(VENV)/bin/python -m pip install -q --upgrade pip
 	$(VENV)/bin/python -m pip install -q -e '.[dev]'
@@ -27,7 +32,7 @@ $(VENV)/.installed: pyproject.toml
 setup: $(VENV)/.installed
 
 run: $(VENV)/.installed
-	$(VENV)/bin/twin acquire $(SCENARIO) --out $(OUT)
+	$(VENV)/bin/twin run $(SCENARIO) --out $(OUT)
 
 test: $(VENV)/.installed
 	$(VENV)/bin/python -m pytest
