@@ -19,8 +19,7 @@ every executor:
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
+from concurrent.futures import as_completed
 from typing import Any, Protocol, TypeVar
 
 from twin.errors import ConfigError
@@ -53,7 +52,8 @@ class InProcessExecutor:
 
 
 class LocalProcessExecutor:
-    """A pool of ``workers`` processes (spawn context: no state inherited from this one)."""
+    """A pool of ``workers`` processes (:func:`twin.process_pool.spawn_pool`: spawned, so no
+    state inherited from this one, and gone with this process)."""
 
     def __init__(self, workers: int) -> None:
         if workers < 1:
@@ -65,7 +65,9 @@ class LocalProcessExecutor:
     ) -> Iterator[tuple[_T, Any | BaseException]]:
         if not items:
             return
-        with ProcessPoolExecutor(max_workers=self.workers, mp_context=get_context("spawn")) as pool:
+        from twin.process_pool import spawn_pool
+
+        with spawn_pool(self.workers) as pool:
             futures = {pool.submit(fn, item): item for item in items}
             for f in as_completed(futures):
                 exc = f.exception()
