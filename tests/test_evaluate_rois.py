@@ -103,6 +103,39 @@ def test_roi_rmse_and_ed_range_match_hand_computed_eq6_eq7() -> None:
     assert m["refl_rmse_fr"] > m["refl_rmse_hr"] > 0
 
 
+def test_a_plant_with_fewer_leaves_than_rois_gets_second_spots_on_a_leaf() -> None:
+    from twin.pipeline.evaluate import sample_rois
+
+    mpc, _ = _mpc()
+    plant = _plant()
+    n = plant.leaf_count + 3
+    rois = sample_rois(plant, BASE_T_PLANT, mpc, n_rois=n, rng=2)
+    assert len(rois) == n
+    assert len({r.leaf_id for r in rois}) == plant.leaf_count  # every leaf first
+    for i, a in enumerate(rois):
+        for b in rois[i + 1 :]:
+            if a.leaf_id == b.leaf_id:  # a second clip spot, not overlapping the first
+                assert np.linalg.norm(a.centre_m - b.centre_m) >= 2 * a.radius_m
+
+
+def test_rois_sit_where_both_calibrations_measured_the_leaf() -> None:
+    """A leaf whose points carry FR but no HR (e.g. unreliable depth normals) gets no ROI:
+    FR and HR are compared on the same spots."""
+    from twin.pipeline.evaluate import sample_rois
+
+    plant = _plant()
+    truth = leaf_band_reflectance(plant, load_bands())
+    mpc = PlantMPC()
+    for v in range(3):
+        view = _view(plant, truth, v)
+        s = plant.sample_surface(0.002, v)
+        assert view.reflectance_hr is not None
+        view.reflectance_hr[s.leaf_id == 0] = np.nan
+        mpc.add(view)
+    rois = sample_rois(plant, BASE_T_PLANT, mpc, n_rois=6, rng=1)
+    assert len(rois) == 6 and 0 not in {r.leaf_id for r in rois}
+
+
 def test_plant_mpc_ply_reads_back_with_open3d_tensor_api(tmp_path) -> None:
     o3d = pytest.importorskip("open3d")
     mpc, _ = _mpc()
@@ -191,7 +224,8 @@ def test_the_true_spectra_are_the_studys_reference_where_given() -> None:
     truth = [
         dataclasses.replace(
             s,
-            spectrum_truth=0.5 - 0.006 * s.spad * np.exp(-(((band - 0.3) / 0.2) ** 2))
+            spectrum_truth=0.5
+            - 0.006 * s.spad * np.exp(-(((band - 0.3) / 0.2) ** 2))
             + rng.normal(0, 1e-5, 25),
         )
         for s in samples

@@ -59,3 +59,10 @@ def test_a_method_below_the_study_floor_is_reported_unavailable_not_a_crash() ->
     out, notes = _usable(more, min_rois=6)
     assert "spad_unavailable_hr" not in notes
     assert sum(x.spectrum_hr is not None for x in out) == 11
+    # the true spectra (the twin's reference) below the floor: reported, not a crash
+    truth = [
+        RoiSample("tomato", f"p{i % 3}", i, 40.0, s, s, s if i < 5 else None) for i in range(9)
+    ]
+    out, notes = _usable(truth, min_rois=6)
+    assert "5 ROIs carry the true reflectance" in str(notes["spad_unavailable_truth"])
+    assert all(x.spectrum_truth is None for x in out) and "spad_unavailable_hr" not in notes

@@ -95,10 +95,13 @@ def sample_rois(
     min_points: int = 10,
     rng: np.random.Generator | int = 0,
 ) -> list[ROI]:
-    """Up to ``n_rois`` ROIs on different leaves (leaves drawn in a random order; on each, a
-    random true-surface point whose disc holds at least ``min_points`` fused 3DMPC points with
-    a reflectance, FR or HR: where the MS camera saw the leaf, as a leaf clip's spot is where
-    the spectrum is measured; either method, so the choice favours neither)."""
+    """Up to ``n_rois`` ROIs, on different leaves where the plant has that many (leaves drawn in
+    a random order; on each, a random true-surface point whose disc holds at least
+    ``min_points`` fused 3DMPC points carrying every calibration the cloud has, FR and HR:
+    where the MS camera saw the leaf, as a leaf clip's spot is where the spectrum is measured,
+    and the same spots for both methods, so their errors are compared on the same leaves);
+    a plant with fewer usable leaves gets more than one disc on a leaf, each centred at least
+    two radii from the others (a second clip spot), until ``n_rois`` or no leaf has room."""
     from scipy.spatial import cKDTree
 
     gen = np.random.default_rng(rng)
@@ -106,25 +109,41 @@ def sample_rois(
     samples = plant.sample_surface(0.003, gen)  # type: ignore[attr-defined]
     pts = samples.points @ t[:3, :3].T + t[:3, 3]
     nrm = samples.normals @ t[:3, :3].T
-    measured = np.zeros(len(mpc.cloud), dtype=bool)
-    for name in ("refl_hr", "refl_fr"):
-        if name in mpc.cloud.attribute_names:
-            measured |= np.all(np.isfinite(mpc.cloud.attribute(name)), axis=1)
+    names = [n for n in ("refl_hr", "refl_fr") if n in mpc.cloud.attribute_names]
+    measured = np.ones(len(mpc.cloud), dtype=bool) if names else np.zeros(len(mpc.cloud), bool)
+    for name in names:
+        measured &= np.all(np.isfinite(mpc.cloud.attribute(name)), axis=1)
     cloud = mpc.cloud.points_m[measured]
     if len(cloud) == 0:
         return []
     tree = cKDTree(cloud)
     rois: list[ROI] = []
     leaves = np.unique(samples.leaf_id[samples.leaf_id >= 0])
-    for leaf in gen.permutation(leaves):
-        cand = np.flatnonzero(samples.leaf_id == leaf)
-        for i in gen.permutation(cand)[:200]:
-            roi = ROI(int(leaf), pts[i], nrm[i] / np.linalg.norm(nrm[i]), radius_m, thickness_m)
-            near = tree.query_ball_point(pts[i], radius_m)
-            if len(near) >= min_points and int(roi.contains(cloud[near]).sum()) >= min_points:
-                rois.append(roi)
+    full: set[int] = set()  # leaves where no further disc fits
+    while len(rois) < n_rois and len(full) < len(leaves):
+        added = False
+        for leaf in gen.permutation(leaves):
+            if int(leaf) in full:
+                continue
+            taken = [r.centre_m for r in rois if r.leaf_id == int(leaf)]
+            cand = np.flatnonzero(samples.leaf_id == leaf)
+            found = None
+            for i in gen.permutation(cand)[:200]:
+                if taken and min(np.linalg.norm(pts[i] - c) for c in taken) < 2 * radius_m:
+                    continue
+                roi = ROI(int(leaf), pts[i], nrm[i] / np.linalg.norm(nrm[i]), radius_m, thickness_m)
+                near = tree.query_ball_point(pts[i], radius_m)
+                if len(near) >= min_points and int(roi.contains(cloud[near]).sum()) >= min_points:
+                    found = roi
+                    break
+            if found is None:
+                full.add(int(leaf))
+                continue
+            rois.append(found)
+            added = True
+            if len(rois) == n_rois:
                 break
-        if len(rois) == n_rois:
+        if not added:
             break
     return rois
 

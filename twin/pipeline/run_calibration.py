@@ -406,16 +406,19 @@ def _usable(samples: list[Any], min_rois: int) -> tuple[list[Any], dict[str, obj
     """Drop a method's spectra from the study where fewer than ``min_rois`` ROIs, or ROIs of
     fewer than 3 plants, carry it (its PLSR is then reported unavailable, with
     ``spad_unavailable_<m>`` saying why)."""
+    from twin.pipeline.evaluate import STUDY_METHODS
+
     out = list(samples)
     notes: dict[str, object] = {}
-    for m in ("hr", "fr"):
-        key = "spectrum_hr" if m == "hr" else "spectrum_fr"
+    for m in STUDY_METHODS:
+        key = f"spectrum_{m}"
         carry = [s for s in samples if getattr(s, key) is not None]
         n, plants = len(carry), len({s.plant_id for s in carry})
         notes[f"study_rois_{m}"] = n
         why = ""
         if n < min_rois:
-            why = f"{n} ROIs carry {m.upper()} reflectance, at least {min_rois} required"
+            what = "the true" if m == "truth" else m.upper()
+            why = f"{n} ROIs carry {what} reflectance, at least {min_rois} required"
         elif plants < 3:
             why = f"{m.upper()} ROIs of {plants} plants; the leave-plants-out PLSR needs 3"
         if why:
@@ -488,10 +491,19 @@ def study_stage(
     v = read_ply_vertices(main_folder / MPC_PLY)
     pts = np.stack([v["x"], v["y"], v["z"]], axis=1)
     n_b = len(bands)
-    method = "hr" if f"refl_hr_{n_b - 1}" in v else "fr"
-    refl = np.stack([v[f"refl_{method}_{b}"] for b in range(n_b)], axis=1).astype(np.float64)
+    # the map by HR where the study could use HR, else by FR; none when neither is usable
+    usable = [
+        m
+        for m in ("hr", "fr")
+        if f"refl_{m}_{n_b - 1}" in v and f"spad_unavailable_{m}" not in metrics
+    ]
     rgb = np.stack([v["red"], v["green"], v["blue"]], axis=1).astype(np.float64)
-    spad = spad_map(samples, refl, method, max_components=max_components)
+    if usable:
+        method = usable[0]
+        refl = np.stack([v[f"refl_{method}_{b}"] for b in range(n_b)], axis=1).astype(np.float64)
+        spad = spad_map(samples, refl, method, max_components=max_components)
+    else:
+        method, spad = "none", np.full(len(pts), np.nan)
     plot_spad_map(folder / "fig12_spad_map.png", pts, rgb, spad)
     metrics["spad_map_method"] = method
     metrics["spad_map_points"] = int(np.isfinite(spad).sum())

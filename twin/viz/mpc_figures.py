@@ -159,6 +159,11 @@ def plot_plsr(path: str | Path, results: dict[str, dict[str, Any]]) -> Path:
     plt = _plt()
     species = list(results)
     methods = [m for m in ("fr", "hr", "truth") if any(m in r for r in results.values())]
+    if not species or not methods:
+        fig, ax = plt.subplots(figsize=(6, 3), dpi=110)
+        ax.text(0.5, 0.5, "no PLSR result (too few ROIs)", ha="center", va="center")
+        ax.set_axis_off()
+        return _save(fig, path)
     fig, axes = plt.subplots(
         len(species),
         len(methods),
