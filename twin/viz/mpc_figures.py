@@ -185,7 +185,9 @@ def plot_plsr(path: str | Path, results: dict[str, dict[str, Any]]) -> Path:
             ax.plot([lo, hi], [lo, hi], "k--", lw=1)
             ax.set_title(f"{sp} {name}:\nR² {res.r2:.2f}, RMSE {res.rmse:.2f}", fontsize=10)
             ax.set_xlabel("observed SPAD")
-            ax.set_ylabel("predicted SPAD")
+            if j == 0:
+                ax.set_ylabel("predicted SPAD")
+    fig.tight_layout()
     return _save(fig, path)
 
 
