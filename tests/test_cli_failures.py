@@ -176,9 +176,11 @@ def test_an_internal_error_is_one_line_with_a_log_file_and_exit_1(
 
 
 def test_sigint_prints_interrupted_exits_130_and_leaves_an_honest_folder(tmp_path: Path) -> None:
+    """SIGINT during a job that runs for a minute or more (``twin acquire``: a faster job such
+    as ``twin scene`` can finish between its first write and the signal on an idle machine)."""
     out = tmp_path / "o"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "twin.cli", "scene", TOMATO, "--out", str(out)],
+        [sys.executable, "-m", "twin.cli", "acquire", TOMATO, "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -190,11 +192,12 @@ def test_sigint_prints_interrupted_exits_130_and_leaves_an_honest_folder(tmp_pat
         assert proc.poll() is None, proc.communicate()
         assert time.monotonic() < deadline
         time.sleep(0.05)
-    time.sleep(0.3)
+    time.sleep(1.0)
+    assert proc.poll() is None  # still running: the signal interrupts it
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
-    assert err.strip().splitlines()[-1] == "twin scene: interrupted"
+    assert err.strip().splitlines()[-1] == "twin acquire: interrupted"
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
     run = json.loads((out / "run.json").read_text())
     assert run["status"] == "interrupted" and run["ended_utc"] is not None

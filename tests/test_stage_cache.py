@@ -210,3 +210,40 @@ def _alive(pid: int) -> bool:
         return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
     except OSError:
         return False
+
+
+def test_a_stage_graph_builds_each_stage_after_what_it_reads(tmp_path) -> None:
+    """a, b independent; c reads both; d reads c: on 2 workers as here (1 worker) the same
+    keys and values, c's key carrying a's and b's keys, and a re-run reuses all four."""
+    import functools
+
+    from twin.pipeline.stage_cache import StageNode
+
+    def nodes(calls: list[str]):  # type: ignore[no-untyped-def]
+        def make(name, value, after):  # type: ignore[no-untyped-def]
+            def m(done):  # type: ignore[no-untyped-def]
+                calls.append(name)
+                inputs = tuple(done[a] for a in after)
+                vals = [int(i.metrics["value"]) for i in inputs] + [value]
+                spec = StageSpec(name, {"v": value}, inputs=inputs)
+                return spec, functools.partial(_write_pid, sum(vals))
+
+            return StageNode(name, tuple(after), m)
+
+        return [
+            make("d", 1000, ["c"]),
+            make("a", 1, []),
+            make("b", 10, []),
+            make("c", 100, ["a", "b"]),
+        ]
+
+    serial = StageCache(tmp_path / "serial").run_graph(nodes([]), workers=1)
+    calls: list[str] = []
+    par = StageCache(tmp_path / "par").run_graph(nodes(calls), workers=2)
+    assert {k: v.metrics["value"] for k, v in par.items()} == {"a": 1, "b": 10, "c": 111, "d": 1111}
+    assert {k: v.key for k, v in par.items()} == {k: v.key for k, v in serial.items()}
+    assert calls.index("c") > max(calls.index("a"), calls.index("b")) and calls[-1] == "d"
+    again = StageCache(tmp_path / "par").run_graph(nodes([]), workers=2)
+    assert all(o.reused for o in again.values())
+    with pytest.raises(ValueError, match="unknown stages"):
+        StageCache(tmp_path / "x").run_graph([StageNode("e", ("nope",), lambda d: None)])  # type: ignore[arg-type,return-value]

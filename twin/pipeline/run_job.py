@@ -15,6 +15,11 @@ Stages, each a content-keyed folder under ``DIR/stages`` (:mod:`twin.pipeline.st
    ROIs scored against the true leaf spectra (:mod:`twin.pipeline.run_calibration`);
 5. ``study``: leave-plants-out PLSR of SPAD from FR and from HR, Figures 9, 11, S2, 12.
 
+Each stage is built once the stages it reads are finished, on ``--workers`` processes
+(:meth:`~twin.pipeline.stage_cache.StageCache.run_graph`): the reference acquisition first, the
+NeREF training as soon as it is done (beside the plants' acquisitions), each plant's 3DMPC as
+soon as its acquisition and the NeREF are.
+
 Then ``report.html`` (self-contained), ``mpc.ply`` and ``mpc.rrd`` (the scenario's plant) and
 a flat ``metrics.json`` in ``DIR``. A re-run reuses every stage whose key (its resolved
 configuration, its inputs' keys, the code version) is unchanged; ``--fast`` keeps every stage
@@ -38,7 +43,7 @@ from twin import manifest
 from twin.config import Scenario, StudyConfig, load_scenario
 from twin.errors import ConfigError
 from twin.outputs import RunDir
-from twin.pipeline.stage_cache import Builder, StageCache, StageOutput, StageSpec
+from twin.pipeline.stage_cache import Builder, StageCache, StageNode, StageOutput, StageSpec
 
 __all__ = ["FAST", "REQUIRED_METRICS", "run_twin", "study_seeds"]
 
@@ -281,12 +286,11 @@ def run_twin(
     n_stages = len(seeds) * 2 + 3
     bar, on_event = _progress(quiet, n_stages)
     cache = StageCache(run.path / "stages", on_event)
-    walls: dict[str, float] = {}
     try:
-        outputs = _run_stages(cache, scenario, scenario_path, st, seeds, base, workers, walls)
+        outputs = _run_stages(cache, scenario, scenario_path, st, seeds, base, workers)
     finally:
         bar.close()
-    return _finish(run, scenario, st, seeds, outputs, cache, t_start, workers, walls)
+    return _finish(run, scenario, st, seeds, outputs, cache, t_start, workers)
 
 
 def _run_stages(
@@ -297,128 +301,181 @@ def _run_stages(
     seeds: list[int],
     base: dict[str, object],
     workers: int,
-    walls: dict[str, float],
 ) -> dict[str, StageOutput]:
-    """Every stage in dependency order; the independent ones of a group (every plant's
-    acquisition and the reference acquisition; every plant's 3DMPC) on ``workers``
-    processes. ``walls``: each group's wall time [s] (this run's, reused stages included)."""
+    """Every stage, each once the stages it reads are finished, on ``workers`` processes
+    (:meth:`StageCache.run_graph`). Priority when a worker frees: the reference acquisition,
+    then the NeREF training (which waits only for it, so it runs beside the plants'
+    acquisitions), the plants' acquisitions (the scenario's plant first), their 3DMPCs, the
+    study."""
     from twin.pipeline import run_acquisition as ra
-    from twin.pipeline import run_calibration as rc
-    from twin.pipeline.neref_dataset_job import PANEL_NAME
-    from twin.pipeline.neref_jobs import CHECKPOINT_NAME
 
-    jobs: list[tuple[StageSpec, Builder]] = []
+    nodes = [
+        StageNode(
+            "reference", (), functools.partial(_reference_node, str(scenario_path), st, base)
+        ),
+        StageNode("neref", ("reference",), functools.partial(_neref_node, st)),
+    ]
     for i, seed in enumerate(seeds):
-        views = st.scenario_views if i == 0 else st.study_views
-        spec = StageSpec(
-            f"acquire-s{seed}",
-            {"scenario": base, "seed": seed, "views": views, "scenario_plant": i == 0},
-            sources=_ACQ_SOURCES,
+        nodes.append(
+            StageNode(
+                f"acquire-s{seed}",
+                (),
+                functools.partial(
+                    _acquire_node, scenario, str(scenario_path), st, base, seed, i == 0
+                ),
+            )
         )
-        build: Builder = (
-            functools.partial(_acquire_scenario_plant, str(scenario_path), views)
-            if i == 0
-            else functools.partial(_acquire_study_plant, scenario, seed, views)
+    for i, seed in enumerate(seeds):
+        nodes.append(
+            StageNode(
+                f"mpc-s{seed}",
+                (f"acquire-s{seed}", "reference", "neref"),
+                functools.partial(_mpc_node, scenario, st, base, seed, i == 0),
+            )
         )
-        jobs.append((spec, _Nested("acquire", build)))
-    ref_spec = StageSpec(
+    mpc_names = tuple(f"mpc-s{seed}" for seed in seeds)
+    nodes.append(
+        StageNode(
+            "study",
+            (*mpc_names, f"acquire-s{seeds[0]}"),
+            functools.partial(_study_node, st, mpc_names, f"acquire-s{seeds[0]}", ra.RECORDING),
+        )
+    )
+    return dict(cache.run_graph(nodes, workers))
+
+
+def _reference_node(
+    scenario_path: str, st: _Settings, base: dict[str, object], _done: Mapping[str, StageOutput]
+) -> tuple[StageSpec, Builder]:
+    spec = StageSpec(
         "reference",
         {"scenario": base, "azimuth_step_deg": st.azimuth_step_deg, "stride": st.pixel_stride},
         sources=_REFERENCE_SOURCES,
     )
-    ref_build = functools.partial(
-        _acquire_reference, str(scenario_path), st.azimuth_step_deg, st.pixel_stride
+    build = functools.partial(
+        _acquire_reference, scenario_path, st.azimuth_step_deg, st.pixel_stride
     )
-    # the reference tour is the longest single stage: started first
-    jobs.insert(0, (ref_spec, _Nested("neref dataset", ref_build, overwrite=True)))
-    t0 = time.perf_counter()
-    built = cache.run_all(jobs, workers)
-    walls["acquisitions"] = time.perf_counter() - t0
-    out: dict[str, StageOutput] = {o.name: o for o in built}
-    ref = out["reference"]
+    return spec, _Nested("neref dataset", build, overwrite=True)
+
+
+def _neref_node(st: _Settings, done: Mapping[str, StageOutput]) -> tuple[StageSpec, Builder]:
+    from twin.pipeline.run_acquisition import DATASET
+
+    ref = done["reference"]
+    spec = StageSpec(
+        "neref",
+        {
+            "model": st.neref_model,
+            "max_time_s": st.neref_max_time_s,
+            "max_epochs": st.neref_max_epochs,
+        },
+        inputs=(ref,),
+        sources=_NEREF_SOURCES,
+    )
+    build = functools.partial(
+        _train_reference_field,
+        ref.path / DATASET,
+        st.neref_model,
+        st.neref_max_time_s,
+        st.neref_max_epochs,
+    )
+    return spec, _Nested("neref train", build)
+
+
+def _acquire_node(
+    scenario: Scenario,
+    scenario_path: str,
+    st: _Settings,
+    base: dict[str, object],
+    seed: int,
+    scenario_plant: bool,
+    _done: Mapping[str, StageOutput],
+) -> tuple[StageSpec, Builder]:
+    views = st.scenario_views if scenario_plant else st.study_views
+    spec = StageSpec(
+        f"acquire-s{seed}",
+        {"scenario": base, "seed": seed, "views": views, "scenario_plant": scenario_plant},
+        sources=_ACQ_SOURCES,
+    )
+    build: Builder = (
+        functools.partial(_acquire_scenario_plant, scenario_path, views)
+        if scenario_plant
+        else functools.partial(_acquire_study_plant, scenario, seed, views)
+    )
+    return spec, _Nested("acquire", build)
+
+
+def _mpc_node(
+    scenario: Scenario,
+    st: _Settings,
+    base: dict[str, object],
+    seed: int,
+    scenario_plant: bool,
+    done: Mapping[str, StageOutput],
+) -> tuple[StageSpec, Builder]:
+    from twin.pipeline import run_acquisition as ra
+    from twin.pipeline.neref_dataset_job import PANEL_NAME
+    from twin.pipeline.neref_jobs import CHECKPOINT_NAME
+
+    acq, ref, neref = done[f"acquire-s{seed}"], done["reference"], done["neref"]
     dataset = ref.path / ra.DATASET
-    t0 = time.perf_counter()
-    neref = cache.run(
-        StageSpec(
-            "neref",
-            {
-                "model": st.neref_model,
-                "max_time_s": st.neref_max_time_s,
-                "max_epochs": st.neref_max_epochs,
-            },
-            inputs=(ref,),
-            sources=_NEREF_SOURCES,
-        ),
-        _Nested(
-            "neref train",
-            functools.partial(
-                _train_reference_field,
-                dataset,
-                st.neref_model,
-                st.neref_max_time_s,
-                st.neref_max_epochs,
-            ),
-        ),
-    )
-    out["neref"] = neref
-    walls["neref"] = time.perf_counter() - t0
     panel = dataset / PANEL_NAME
-    panel_reason = _panel_reason(ref)
-    mpc_jobs: list[tuple[StageSpec, Builder]] = []
-    for i, seed in enumerate(seeds):
-        acq = out[f"acquire-s{seed}"]
-        spec = StageSpec(
-            f"mpc-s{seed}",
-            {
-                "scenario": base,
-                "seed": seed,
-                "rois_per_plant": st.rois_per_plant,
-                "roi_radius_m": st.roi_radius_m,
-                "rerun": i == 0,
-                "reference_grid_step_deg": st.azimuth_step_deg,
-            },
-            inputs=(acq, ref, neref),
-            sources=_MPC_SOURCES,
-        )
-        mpc_build = functools.partial(
-            _plant_mpc,
-            scenario=scenario,
-            seed=seed,
-            recording=acq.path / ra.RECORDING,
-            panel_npz=panel if panel.is_file() else None,
-            panel_missing_reason=panel_reason,
-            checkpoint=neref.path / ra.TRAINING / CHECKPOINT_NAME,
-            dataset_dir=dataset,
-            reference_grid_step_deg=st.azimuth_step_deg,
-            n_rois=st.rois_per_plant,
-            roi_radius_m=st.roi_radius_m,
-            write_rerun=i == 0,
-        )
-        mpc_jobs.append((spec, mpc_build))
-    t0 = time.perf_counter()
-    mpcs = cache.run_all(mpc_jobs, workers)
-    walls["mpcs"] = time.perf_counter() - t0
-    out |= {m.name: m for m in mpcs}
-    _, bands = rc.recorded_captures(out[f"acquire-s{seeds[0]}"].path / ra.RECORDING)
-    t0 = time.perf_counter()
-    out["study"] = cache.run(
-        StageSpec(
-            "study",
-            {"min_rois": st.min_rois, "max_components": st.max_components},
-            inputs=tuple(mpcs),
-            sources=_STUDY_SOURCES,
-        ),
-        functools.partial(
-            _study,
-            plant_folders=[m.path for m in mpcs],
-            main_folder=mpcs[0].path,
-            bands=bands,
-            min_rois=st.min_rois,
-            max_components=st.max_components,
-        ),
+    spec = StageSpec(
+        f"mpc-s{seed}",
+        {
+            "scenario": base,
+            "seed": seed,
+            "rois_per_plant": st.rois_per_plant,
+            "roi_radius_m": st.roi_radius_m,
+            "rerun": scenario_plant,
+            "reference_grid_step_deg": st.azimuth_step_deg,
+        },
+        inputs=(acq, ref, neref),
+        sources=_MPC_SOURCES,
     )
-    walls["study"] = time.perf_counter() - t0
-    return out
+    build = functools.partial(
+        _plant_mpc,
+        scenario=scenario,
+        seed=seed,
+        recording=acq.path / ra.RECORDING,
+        panel_npz=panel if panel.is_file() else None,
+        panel_missing_reason=_panel_reason(ref),
+        checkpoint=neref.path / ra.TRAINING / CHECKPOINT_NAME,
+        dataset_dir=dataset,
+        reference_grid_step_deg=st.azimuth_step_deg,
+        n_rois=st.rois_per_plant,
+        roi_radius_m=st.roi_radius_m,
+        write_rerun=scenario_plant,
+    )
+    return spec, build
+
+
+def _study_node(
+    st: _Settings,
+    mpc_names: tuple[str, ...],
+    main_acquisition: str,
+    recording: str,
+    done: Mapping[str, StageOutput],
+) -> tuple[StageSpec, Builder]:
+    from twin.pipeline import run_calibration as rc
+
+    mpcs = tuple(done[n] for n in mpc_names)
+    _, bands = rc.recorded_captures(done[main_acquisition].path / recording)
+    spec = StageSpec(
+        "study",
+        {"min_rois": st.min_rois, "max_components": st.max_components},
+        inputs=mpcs,
+        sources=_STUDY_SOURCES,
+    )
+    build = functools.partial(
+        _study,
+        plant_folders=[m.path for m in mpcs],
+        main_folder=mpcs[0].path,
+        bands=bands,
+        min_rois=st.min_rois,
+        max_components=st.max_components,
+    )
+    return spec, build
 
 
 def _acquire_reference(
@@ -490,7 +547,6 @@ def _finish(
     cache: StageCache,
     t_start: float,
     workers: int,
-    walls: dict[str, float],
 ) -> dict[str, object]:
     from twin.pipeline import run_calibration as rc
     from twin.viz.run_report import write_report
@@ -557,8 +613,6 @@ def _finish(
         m[f"time_{kind}_s"] = t  # summed over the group's stages (parallel builds overlap)
         m[f"cpu_{kind}_s"] = cpu[kind]
     m["workers"] = workers
-    for group, t in walls.items():
-        m[f"wall_{group}_s"] = t
     m["stages_built"] = sum(not o.reused for o in cache.outputs)
     m["stages_reused"] = sum(o.reused for o in cache.outputs)
     run.write_with("mpc.ply", lambda p: shutil.copyfile(main_mpc.file(rc.MPC_PLY), p))

@@ -20,6 +20,8 @@ Layout under the cache root (``OUT/stages``):
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import hashlib
 import json
 import os
@@ -28,6 +30,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from twin.errors import TwinError
 from twin.outputs import atomic_write
@@ -36,6 +39,7 @@ __all__ = [
     "MARKER",
     "Builder",
     "StageCache",
+    "StageNode",
     "StageOutput",
     "StageSpec",
     "build_stage",
@@ -168,66 +172,114 @@ class StageCache:
     def run_all(
         self, jobs: Sequence[tuple[StageSpec, Builder]], workers: int = 1
     ) -> list[StageOutput]:
-        """:meth:`run` for independent stages (none reads another's output), in order: the
+        """:meth:`run` for independent stages (none reads another's output), in order
+        (:meth:`run_graph` without dependencies)."""
+        nodes = [
+            StageNode(spec.name, (), functools.partial(_given, spec, build))
+            for spec, build in jobs
+        ]
+        done = self.run_graph(nodes, workers)
+        return [done[spec.name] for spec, _ in jobs]
+
+    def run_graph(self, nodes: Sequence[StageNode], workers: int = 1) -> dict[str, StageOutput]:
+        """Every stage of ``nodes`` once the stages it reads (``after``) are finished: the
         finished ones reused, the others built here (``workers`` ≤ 1) or on up to ``workers``
         spawned processes (each ``build`` then must be picklable: a module-level function or
-        a ``functools.partial`` of one). A failed build raises after the builds already
-        running have finished, and each of those is kept (a re-run reuses them); the builds
-        not yet started are not run."""
-        results: list[StageOutput | None] = [None] * len(jobs)
-        todo: list[int] = []
-        for i, (spec, _) in enumerate(jobs):
-            found = self.lookup(spec)
-            if found is not None:
-                self.on_event(spec.name, "reused")
-                results[i] = found
-            else:
-                todo.append(i)
-        if workers <= 1 or len(todo) <= 1:
-            for i in todo:
-                spec, build = jobs[i]
-                self.on_event(spec.name, "building")
-                results[i] = build_stage(self.root, spec, build)
-                self.on_event(spec.name, "built")
-        else:
-            self._build_in_processes(jobs, todo, results, workers)
-        done = [r for r in results if r is not None]
-        assert len(done) == len(jobs)
-        self.outputs.extend(done)
+        a ``functools.partial`` of one). When a worker frees, the first ready node in
+        ``nodes``' order is built next, so the order is the priority (e.g. a long stage that
+        others wait for first). A failed build raises after the builds already running have
+        finished, and each of those is kept (a re-run reuses them); the builds not yet
+        started are not run. Returns the finished stages by name; :attr:`outputs` gets them
+        in ``nodes``' order."""
+        from concurrent.futures import FIRST_COMPLETED, Future, wait
+
+        names = [n.name for n in nodes]
+        if len(set(names)) != len(names):
+            raise ValueError(f"stage names repeat: {names}")
+        for n in nodes:
+            missing = [d for d in n.after if d not in names]
+            if missing:
+                raise ValueError(f"stage {n.name!r} reads unknown stages {missing}")
+        done: dict[str, StageOutput] = {}
+        pending = list(nodes)
+        specs: dict[str, tuple[StageSpec, Builder]] = {}
+        running: dict[Future[StageOutput], str] = {}
+        error: BaseException | None = None
+        pool = spawn_pool_if(workers)
+        try:
+            while pending or running:
+                started = True
+                while started and error is None:  # start every node that can start now
+                    started = False
+                    for node in [n for n in pending if all(d in done for d in n.after)]:
+                        if node.name not in specs:
+                            specs[node.name] = node.make(done)
+                        spec, build = specs[node.name]
+                        found = self.lookup(spec)
+                        if found is not None:
+                            self.on_event(spec.name, "reused")
+                            done[node.name] = found
+                        elif pool is None:
+                            self.on_event(spec.name, "building")
+                            done[node.name] = build_stage(self.root, spec, build)
+                            self.on_event(spec.name, "built")
+                        elif len(running) < workers:
+                            running[pool.submit(build_stage, self.root, spec, build)] = node.name
+                            self.on_event(spec.name, "building")
+                        else:
+                            continue  # no free worker: a later node may still be reusable
+                        pending.remove(node)
+                        started = True
+                        break  # readiness changed: scan again from the first node
+                if not running:
+                    if error is not None:
+                        raise error
+                    if pending:
+                        raise ValueError(
+                            f"stages {[n.name for n in pending]} wait on each other (a cycle)"
+                        )
+                    break
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    name = running.pop(f)
+                    exc = f.exception()
+                    if exc is not None:
+                        error = error or exc
+                    else:
+                        done[name] = f.result()
+                        self.on_event(name, "built")
+        finally:
+            if pool is not None:
+                pool.shutdown(wait=True, cancel_futures=True)
+        if error is not None:
+            raise error
+        self.outputs.extend(done[n] for n in names)
         return done
 
-    def _build_in_processes(
-        self,
-        jobs: Sequence[tuple[StageSpec, Builder]],
-        todo: Sequence[int],
-        results: list[StageOutput | None],
-        workers: int,
-    ) -> None:
-        from concurrent.futures import FIRST_EXCEPTION, wait
 
-        from twin.process_pool import spawn_pool
+@dataclasses.dataclass(frozen=True)
+class StageNode:
+    """A stage of a graph (:meth:`StageCache.run_graph`): ``make(done)`` gives its spec and
+    build from the finished stages it reads (``after``, by name)."""
 
-        with spawn_pool(min(workers, len(todo))) as pool:
-            futures = {}
-            for i in todo:
-                spec, build = jobs[i]
-                futures[pool.submit(build_stage, self.root, spec, build)] = i
-                self.on_event(spec.name, "building")
-            pending = set(futures)
-            while pending:
-                finished, pending = wait(pending, return_when=FIRST_EXCEPTION)
-                for f in finished:
-                    if f.exception() is None:
-                        results[futures[f]] = f.result()
-                        self.on_event(jobs[futures[f]][0].name, "built")
-                failed = [f for f in finished if f.exception() is not None]
-                if failed:
-                    for f in pending:
-                        f.cancel()
-                    wait(pending)  # the builds already running finish and are kept
-                    exc = failed[0].exception()
-                    assert exc is not None
-                    raise exc
+    name: str
+    after: tuple[str, ...]
+    make: Callable[[Mapping[str, StageOutput]], tuple[StageSpec, Builder]]
+
+
+def _given(
+    spec: StageSpec, build: Builder, _done: Mapping[str, StageOutput]
+) -> tuple[StageSpec, Builder]:
+    return spec, build
+
+
+def spawn_pool_if(workers: int) -> Any:
+    """A :func:`twin.process_pool.spawn_pool` of ``workers``, or None for ``workers`` ≤ 1."""
+    if workers <= 1:
+        return None
+    from twin.process_pool import spawn_pool
+
+    return spawn_pool(workers)
 
 
 Builder = Callable[[Path], Mapping[str, object]]
