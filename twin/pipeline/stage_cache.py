@@ -175,8 +175,7 @@ class StageCache:
         """:meth:`run` for independent stages (none reads another's output), in order
         (:meth:`run_graph` without dependencies)."""
         nodes = [
-            StageNode(spec.name, (), functools.partial(_given, spec, build))
-            for spec, build in jobs
+            StageNode(spec.name, (), functools.partial(_given, spec, build)) for spec, build in jobs
         ]
         done = self.run_graph(nodes, workers)
         return [done[spec.name] for spec, _ in jobs]
