@@ -206,6 +206,32 @@ def test_sigint_prints_interrupted_exits_130_and_leaves_an_honest_folder(tmp_pat
     assert on_disk == {*run["files"], "run.json"}  # no temporary file left behind
 
 
+def test_sigint_interrupts_a_twin_started_with_sigint_ignored(tmp_path: Path) -> None:
+    """A background job of a shell without job control starts with SIGINT ignored: twin still
+    honours SIGINT (exit 130), as its failure contract says."""
+    out = tmp_path / "o"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "twin.cli", "acquire", TOMATO, "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"},
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+    )
+    deadline = time.monotonic() + 120
+    while not (out / "run.json").exists():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    time.sleep(1.0)
+    assert proc.poll() is None
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "twin acquire: interrupted"
+
+
 def test_a_view_straight_down_renders(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     """Issue 10: a --pose looking straight down raised a look_at ValueError (traceback)."""
     assert main(["render", TOMATO, "--out", str(tmp_path), "--pose", "0.5,0,0.4,0.5,0,0.1"]) == 0

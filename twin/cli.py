@@ -593,9 +593,24 @@ def _report_failure(exc: BaseException, prog: str, command: str, inv: manifest.I
     return EXIT_INTERNAL
 
 
+def _honour_sigint() -> None:
+    """SIGINT interrupts ``twin`` (exit 130) however it was started: a shell without job control
+    starts a background command (``twin run ... &``) with SIGINT ignored, which Python keeps,
+    so ``kill -INT`` would be lost and the job would run to its end."""
+    import signal
+    import threading
+
+    if (
+        threading.current_thread() is threading.main_thread()
+        and signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    ):
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``twin``; returns the exit code (module docstring)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    _honour_sigint()
     raw = list(sys.argv[1:] if argv is None else argv)
     try:
         args = build_parser().parse_args(join_option_values(raw))
