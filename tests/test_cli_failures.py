@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -175,10 +176,9 @@ def test_an_internal_error_is_one_line_with_a_log_file_and_exit_1(
     log.unlink()
 
 
-def test_sigint_prints_interrupted_exits_130_and_leaves_an_honest_folder(tmp_path: Path) -> None:
-    """SIGINT during a job that runs for a minute or more (``twin acquire``: a faster job such
-    as ``twin scene`` can finish between its first write and the signal on an idle machine)."""
-    out = tmp_path / "o"
+def _interrupt_acquire(out: Path, preexec_fn: Any = None) -> tuple[int, str]:
+    """Start ``twin acquire`` into ``out``, SIGINT it one second after its run began (still
+    running: asserted), and return its exit code and stderr."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "twin.cli", "acquire", TOMATO, "--out", str(out)],
         stdout=subprocess.PIPE,
@@ -186,6 +186,7 @@ def test_sigint_prints_interrupted_exits_130_and_leaves_an_honest_folder(tmp_pat
         text=True,
         cwd=ROOT,
         env={**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"},
+        preexec_fn=preexec_fn,
     )
     deadline = time.monotonic() + 120
     while not (out / "run.json").exists():  # the run has started: the scenario loaded
@@ -196,7 +197,15 @@ def test_sigint_prints_interrupted_exits_130_and_leaves_an_honest_folder(tmp_pat
     assert proc.poll() is None  # still running: the signal interrupts it
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
+    return proc.returncode, err
+
+
+def test_sigint_prints_interrupted_exits_130_and_leaves_an_honest_folder(tmp_path: Path) -> None:
+    """SIGINT during a job that runs for a minute or more (``twin acquire``: a faster job such
+    as ``twin scene`` can finish between its first write and the signal on an idle machine)."""
+    out = tmp_path / "o"
+    code, err = _interrupt_acquire(out)
+    assert code == 130, err
     assert err.strip().splitlines()[-1] == "twin acquire: interrupted"
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
     run = json.loads((out / "run.json").read_text())
@@ -209,26 +218,10 @@ def test_sigint_prints_interrupted_exits_130_and_leaves_an_honest_folder(tmp_pat
 def test_sigint_interrupts_a_twin_started_with_sigint_ignored(tmp_path: Path) -> None:
     """A background job of a shell without job control starts with SIGINT ignored: twin still
     honours SIGINT (exit 130), as its failure contract says."""
-    out = tmp_path / "o"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "twin.cli", "acquire", TOMATO, "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        cwd=ROOT,
-        env={**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"},
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+    code, err = _interrupt_acquire(
+        tmp_path / "o", lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)
     )
-    deadline = time.monotonic() + 120
-    while not (out / "run.json").exists():
-        assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
-    time.sleep(1.0)
-    assert proc.poll() is None
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
+    assert code == 130, err
     assert err.strip().splitlines()[-1] == "twin acquire: interrupted"
 
 
