@@ -71,6 +71,19 @@ def test_coverage_never_decreases_and_the_rows_are_complete(uninterrupted: list[
     assert df["collisions"].max() == 0
 
 
+def test_coverage_does_not_fall_over_six_views_where_the_outlier_filter_cut_stems() -> None:
+    """perilla, ig_unobserved_voxel_mc, seed 3, sweep fidelity: before the outlier filter's
+    chain floor, the statistical filter cut the deliverable's stems once carving had cleaned the
+    cloud, and its coverage fell 1.6 percentage points at view 6 (the default sweep of
+    session 6); every prefix now covers at least what the one before it covered."""
+    from twin.pipeline.bench_nbv import run_cell
+
+    rec = run_cell(Cell("ig_unobserved_voxel_mc", "perilla", 3, 6), cache=False)
+    c = np.array([r["coverage_rgb"] for r in rec["rows"]])
+    assert len(c) == 7 and c[-1] > c[0]
+    assert np.all(np.diff(c) >= 0), np.diff(c)
+
+
 def test_a_failed_cell_is_recorded_and_the_sweep_goes_on(tmp_path: Path) -> None:
     broken = Cell("no_such_strategy", "tomato", 0, 1)
     rec = sweep([broken], tmp_path, workers=1)[0]

@@ -334,7 +334,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--fidelity",
         default="sweep",
         choices=("full", "sweep"),
-        help="nbv: full, or sweep (colour/depth and MS captures at half resolution)",
+        help="nbv: full (as twin acquire), or sweep (colour/depth at half resolution, no MS "
+        "camera: the RGB+MS coverage columns are NaN)",
     )
     b.add_argument(
         "--executor",

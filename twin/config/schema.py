@@ -453,7 +453,8 @@ class AcquisitionConfig:
     outlier_std_ratio: float = _f(
         2.0,
         "a fused voxel whose mean k-neighbour distance exceeds the "
-        "cloud's mean by this many standard deviations is removed [-]",
+        "cloud's mean by this many standard deviations, and that inside a "
+        "one-voxel-wide chain of fused voxels, is removed [-]",
         gt=0.0,
         max=100.0,
     )

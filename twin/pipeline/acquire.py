@@ -37,7 +37,7 @@ from algorithms.fusion.backproject import backproject_depth, cam_points_to_base
 from algorithms.fusion.camera_projection import visible_pixels
 from algorithms.fusion.depth_filter import remove_flying_pixels
 from algorithms.fusion.free_space import DepthView, depth_view, free_space_mask
-from algorithms.fusion.outliers import statistical_inlier_mask
+from algorithms.fusion.outliers import chain_mean_neighbour_distance, statistical_inlier_mask
 from algorithms.fusion.registration import register_icp
 from algorithms.fusion.voxel import FusedCloud
 from algorithms.motion import OccupancyMap
@@ -173,7 +173,11 @@ def filter_fused_cloud(
        ``cfg.carving_tolerance_m``);
     2. statistics (``cfg.outlier_neighbours`` > 0): the voxel's mean distance to its
        ``outlier_neighbours`` nearest is within ``cfg.outlier_std_ratio`` standard deviations
-       of the cloud's (:func:`algorithms.fusion.outliers.statistical_inlier_mask`).
+       of the cloud's, or no larger than inside a one-voxel-wide chain at the fusion's pitch
+       ``cfg.fusion_voxel_m`` (:func:`algorithms.fusion.outliers.statistical_inlier_mask` with
+       ``floor_m`` = :func:`~algorithms.fusion.outliers.chain_mean_neighbour_distance`: without
+       it the threshold fell below the density of stems and leaf edges once carving had removed
+       the mixed pixels, and a later view could take true surface away).
 
     Serves the acquisition (:func:`filter_plant_cloud`) and the whole-plant 3DMPC of
     ``twin run`` (:mod:`twin.pipeline.run_calibration`), so both deliver the same cloud."""
@@ -185,7 +189,10 @@ def filter_fused_cloud(
     if cfg.outlier_neighbours > 0 and keep.any():
         idx = np.flatnonzero(keep)
         keep[idx] = statistical_inlier_mask(
-            cloud.points_m[idx], cfg.outlier_neighbours, cfg.outlier_std_ratio
+            cloud.points_m[idx],
+            cfg.outlier_neighbours,
+            cfg.outlier_std_ratio,
+            floor_m=chain_mean_neighbour_distance(cfg.outlier_neighbours, cfg.fusion_voxel_m),
         )
     return cloud if keep.all() else cloud.select(keep)
 
