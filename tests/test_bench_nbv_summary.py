@@ -15,7 +15,13 @@ from twin.pipeline.bench_nbv import bench_strategy_names, parse_names
 from twin.pipeline.bench_nbv_summary import auc, curve, markdown, mean_ci, summarise, views_to
 
 
-def _run(strategy: str, seed: int, coverage: list[float], path: list[float]) -> pd.DataFrame:
+def _run(
+    strategy: str,
+    seed: int,
+    coverage: list[float],
+    path: list[float],
+    rgbms: list[float] | None = None,
+) -> pd.DataFrame:
     return pd.DataFrame(
         {
             "strategy": strategy,
@@ -23,6 +29,7 @@ def _run(strategy: str, seed: int, coverage: list[float], path: list[float]) -> 
             "seed": seed,
             "view": range(len(coverage)),
             "coverage_rgb": coverage,
+            "coverage_rgbms": rgbms if rgbms is not None else [math.nan] * len(coverage),
             "joint_path_rad": path,
             "budget": 3,
             "reference": strategy == "oracle",
@@ -65,6 +72,25 @@ def test_summary_per_strategy_and_the_oracle_is_marked() -> None:
     md = markdown(s.reset_index())
     assert "| oracle (upper reference) |" in md
     assert md.index("oracle (upper reference)") < md.index("| random |")  # best AUC first
+    assert math.isnan(s.loc["random", "auc_rgbms"]) and "RGB+MS" not in md  # sweep: no MS
+
+
+def test_the_rgbms_auc_where_the_runs_captured_ms() -> None:
+    """Full fidelity: the RGB+MS curve gets its own AUC and final value, in the Markdown too;
+    a run that stopped early keeps its last RGB+MS coverage to the budget, as for RGB."""
+    df = pd.concat(
+        [
+            _run("ring", 0, [0.3, 0.6, 0.8, 0.9], [0, 1, 2, 3], rgbms=[0.1, 0.2, 0.3, 0.4]),
+            _run("ring", 1, [0.3, 0.7], [0, 1], rgbms=[0.1, 0.5]),
+        ]
+    )
+    s = summarise(df).set_index("strategy")
+    seed0 = ((0.1 + 0.2) / 2 + (0.2 + 0.3) / 2 + (0.3 + 0.4) / 2) / 3
+    seed1 = ((0.1 + 0.5) / 2 + 0.5 + 0.5) / 3
+    assert s.loc["ring", "auc_rgbms"] == pytest.approx((seed0 + seed1) / 2)
+    assert s.loc["ring", "final_coverage_rgbms"] == pytest.approx(0.45)
+    md = markdown(s.reset_index())
+    assert "AUC RGB+MS" in md and f"| {(seed0 + seed1) / 2:.3f} ± " in md
 
 
 def test_an_unknown_strategy_lists_the_registered_ones() -> None:

@@ -10,7 +10,11 @@ Per strategy × plant, over the seeds (mean ± the 95 % confidence half-width of
 - ``views_to_90`` / ``views_to_95``: the first view index at which coverage reaches 0.90 /
   0.95 (blank, and counted in ``reached_90``, where a seed never does);
 - ``path_per_coverage_point``: the eq. (1) joint path of the whole run [rad] per coverage
-  percentage point gained over the starting view.
+  percentage point gained over the starting view;
+- ``auc_rgbms`` / ``final_coverage_rgbms``: the same two on the RGB+MS coverage (the points
+  the MS camera also saw: the 3DMPC's coverage), where the runs captured MS (full fidelity;
+  NaN at the sweep fidelity). Strategies that aim the RGB-D camera alone rank very differently
+  here (BENCHMARKS.md).
 
 The oracle's rows are an UPPER REFERENCE (``reference`` true; marked in every output).
 """
@@ -72,6 +76,18 @@ def mean_ci(values: np.ndarray) -> tuple[float, float]:
     return float(v.mean()), float(t.ppf(0.975, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
 
 
+SUMMARY_COLUMNS = (
+    "auc",
+    "final_coverage",
+    "views_to_90",
+    "views_to_95",
+    "path_per_coverage_point",
+    "auc_rgbms",
+    "final_coverage_rgbms",
+)
+"""The per-seed quantities of :func:`summarise`, each with its ``_ci95`` column."""
+
+
 def summarise(df: pd.DataFrame) -> pd.DataFrame:
     """The summary table of the module docstring, one row per plant × strategy."""
     import pandas as pd
@@ -84,6 +100,8 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
             c = curve(run, budget)
             path = float(run["joint_path_rad"].max())
             gained = 100 * (c[-1] - c[0])
+            has_ms = "coverage_rgbms" in run and bool(np.isfinite(run["coverage_rgbms"]).all())
+            ms = curve(run, budget, "coverage_rgbms") if has_ms else None
             per_seed.append(
                 (
                     auc(c),
@@ -91,6 +109,8 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
                     views_to(c, 0.90),
                     views_to(c, 0.95),
                     path / gained if gained > 0 else math.nan,
+                    auc(ms) if ms is not None else math.nan,
+                    ms[-1] if ms is not None else math.nan,
                 )
             )
         a = np.array(per_seed)
@@ -101,9 +121,7 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
             "seeds": len(per_seed),
             "budget": budget,
         }
-        for j, name in enumerate(
-            ("auc", "final_coverage", "views_to_90", "views_to_95", "path_per_coverage_point")
-        ):
+        for j, name in enumerate(SUMMARY_COLUMNS):
             row[name], row[f"{name}_ci95"] = mean_ci(a[:, j])
         row["reached_90"] = int(np.isfinite(a[:, 2]).sum())
         row["reached_95"] = int(np.isfinite(a[:, 3]).sum())
@@ -127,13 +145,21 @@ def markdown(summary: pd.DataFrame) -> str:
         "a method.",
         "",
     ]
+    ms = "auc_rgbms" in summary and bool(np.isfinite(summary["auc_rgbms"]).any())
+    if ms:
+        lines += [
+            "RGB+MS: the coverage of the points the MS camera also saw (the 3DMPC's).",
+            "",
+        ]
     for plant, g in summary.groupby("plant"):
         lines += [
             f"## {plant}",
             "",
             "| strategy | AUC | final coverage | views to 90 % | views to 95 % | "
-            "path per coverage point [rad/pp] | seeds |",
-            "| --- | --- | --- | --- | --- | --- | --- |",
+            "path per coverage point [rad/pp] | "
+            + ("AUC RGB+MS | final coverage RGB+MS | " if ms else "")
+            + "seeds |",
+            "| --- | --- | --- | --- | --- | --- | " + ("--- | --- | " if ms else "") + "--- |",
         ]
         for _, r in g.sort_values("auc", ascending=False).iterrows():
             name = f"{r.strategy} (upper reference)" if r.reference else r.strategy
@@ -143,7 +169,13 @@ def markdown(summary: pd.DataFrame) -> str:
                 f"{_fmt(r.views_to_90, r.views_to_90_ci95, 1)} ({r.reached_90}/{r.seeds}) | "
                 f"{_fmt(r.views_to_95, r.views_to_95_ci95, 1)} ({r.reached_95}/{r.seeds}) | "
                 f"{_fmt(r.path_per_coverage_point, r.path_per_coverage_point_ci95, 2)} | "
-                f"{r.seeds} |"
+                + (
+                    f"{_fmt(r.auc_rgbms, r.auc_rgbms_ci95)} | "
+                    f"{_fmt(r.final_coverage_rgbms, r.final_coverage_rgbms_ci95)} | "
+                    if ms
+                    else ""
+                )
+                + f"{r.seeds} |"
             )
         lines.append("")
     return "\n".join(lines)
@@ -170,4 +202,6 @@ def write_results(run: RunDir, records: list[dict[str, Any]]) -> dict[str, objec
     for _, r in summary.iterrows():
         metrics[f"auc_{r.strategy}_{r.plant}"] = r.auc
         metrics[f"final_coverage_{r.strategy}_{r.plant}"] = r.final_coverage
+        if math.isfinite(r.auc_rgbms):
+            metrics[f"auc_rgbms_{r.strategy}_{r.plant}"] = r.auc_rgbms
     return metrics
