@@ -15,7 +15,9 @@ removed, more of them the cleaner the cloud gets, so that adding a view could ta
 surface away. ``floor_m`` bounds the threshold from below: :func:`chain_mean_neighbour_distance`
 of the fusion's voxel pitch, the mean distance of a point inside a straight chain of voxels one
 voxel wide, the sparsest real structure a voxel fusion holds. A point that dense is never an
-outlier; lone mixed pixels and stray clusters are far sparser.
+outlier: lone mixed pixels and stray clusters are sparser and still go, but a streak of mixed
+pixels as dense as a chain now stays (0.11 % of the default tomato acquisition's fused cloud;
+BENCHMARKS.md).
 """
 
 from __future__ import annotations
