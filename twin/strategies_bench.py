@@ -21,7 +21,7 @@ Importing this module is light: the steps are imported when a strategy is built.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from typing import TYPE_CHECKING
 
 from twin.strategies import register
@@ -118,15 +118,43 @@ def oracle_strategy(
 ) -> ViewStrategy:
     """The oracle (UPPER REFERENCE): greedy on the true coverage gain of the ground-truth
     samples ``gt_points_base_m`` (base frame, from sim-only code)."""
-    from algorithms.nbv.bench_steps import OracleStep
+    from algorithms.nbv.bench_steps import OracleStep, ground_truth_voxels
 
-    return _repeated(lambda n: OracleStep(gt_points_base_m, n, coverage_voxel_m), ORACLE, budget)
+    voxels = ground_truth_voxels(gt_points_base_m, coverage_voxel_m)
+    return _repeated(
+        lambda n: OracleStep(gt_points_base_m, n, coverage_voxel_m, gt_voxels=voxels),
+        ORACLE,
+        budget,
+    )
+
+
+SEED_PIPELINES: dict[str, tuple[str, ...]] = {
+    "seed_fvp": ("fvp",),
+    "seed_fvp_vvp": ("fvp", "vvp"),
+    "seed_fvp_vvp_avp": ("fvp", "vvp", "avp"),
+}
+"""The seed's pipelines by benchmark name: their steps, in order."""
+
+
+def prefix_leader(name: str, among: Collection[str]) -> str | None:
+    """The longest pipeline of :data:`SEED_PIPELINES` in ``among`` whose steps begin with
+    (and go beyond) those of the pipeline ``name``, or None (``name`` is no seed pipeline, or
+    none in ``among`` extends it). A pipeline's first steps run the same with or without the
+    steps after them, so ``name``'s views are the leader's first views
+    (:func:`twin.pipeline.bench_nbv.run_cells`)."""
+    steps = SEED_PIPELINES.get(name)
+    if steps is None:
+        return None
+    longer = [
+        other
+        for other, more in SEED_PIPELINES.items()
+        if other in among and len(more) > len(steps) and more[: len(steps)] == steps
+    ]
+    return max(longer, key=lambda other: len(SEED_PIPELINES[other]), default=None)
 
 
 BENCH_STRATEGIES: dict[str, BenchFactory] = {
-    "seed_fvp": _seed(("fvp",)),
-    "seed_fvp_vvp": _seed(("fvp", "vvp")),
-    "seed_fvp_vvp_avp": _seed(("fvp", "vvp", "avp")),
+    **{name: _seed(steps) for name, steps in SEED_PIPELINES.items()},
     "random": _random,
     "ring": _ring,
     **{f"ig_{f}": _gain(f, 0.0) for f in GAIN_FAMILY_NAMES},

@@ -360,12 +360,21 @@ class FusedCloud:
         out._attr_sq = {n: a[k] for n, a in self._attr_sq.items()}
         out._attr_n = {n: a[k] for n, a in self._attr_n.items()}
         out._attr_1d = dict(self._attr_1d)
-        out._frame_keys = [fk[np.isin(fk, out._keys)] for fk in self._frame_keys]
-        lab = np.isin(self._lab_keys, out._keys)
+        out._frame_keys = [fk[self._kept(fk, k)] for fk in self._frame_keys]
+        lab = self._kept(self._lab_keys, k)
         out._lab_keys = self._lab_keys[lab]
         out._lab_vals = self._lab_vals[lab]
         out._lab_counts = self._lab_counts[lab]
         return out
+
+    def _kept(self, keys: IntArray, keep: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """For packed ``keys`` (any order), whether each is a voxel of this cloud that
+        ``keep`` (V,) marks: ``np.isin(keys, self._keys[keep])``, by binary search in the
+        sorted keys instead of a sort per call."""
+        if len(self._keys) == 0:
+            return np.zeros(len(keys), dtype=bool)
+        at = np.minimum(np.searchsorted(self._keys, keys), len(self._keys) - 1)
+        return (self._keys[at] == keys) & keep[at]
 
     # ---------------------------------------------------------------- exports
     @property

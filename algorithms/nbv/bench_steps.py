@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from algorithms.fusion.voxel import voxel_keys
 from algorithms.nbv.info_gain import RayGrid, view_gains
 from algorithms.nbv.strategy import CandidateViews, SensedCloud, StepProposal
 from algorithms.nbv.viewpoint import Viewpoint, viewpoint_on_hemisphere
@@ -345,6 +346,15 @@ def visible_points(
     return seen
 
 
+def ground_truth_voxels(
+    gt_points_m: NDArray, voxel_m: float
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The distinct (sorted) packed voxel keys of the (N, 3) samples ``gt_points_m`` [m] on
+    the grid of edge ``voxel_m`` [m] at the frame origin, and each sample's index into them."""
+    keys, index = np.unique(voxel_keys(gt_points_m, voxel_m), return_inverse=True)
+    return keys, index.ravel()
+
+
 @dataclass(frozen=True)
 class OracleStep:
     """UPPER REFERENCE, not a method: the candidate that adds the most ground-truth coverage
@@ -358,23 +368,37 @@ class OracleStep:
     rays: RayGrid = field(default_factory=RayGrid)
     needs_robot_state: bool = True
 
+    gt_voxels: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None
+    """:func:`ground_truth_voxels` of ``gt_points_m`` at ``voxel_m`` (worked out here when
+    None; the steps of one oracle run share it)."""
+
+    def __post_init__(self) -> None:
+        if self.gt_voxels is None:
+            object.__setattr__(
+                self, "gt_voxels", ground_truth_voxels(self.gt_points_m, self.voxel_m)
+            )
+
     def gains(self, sensed: SensedCloud, idx: NDArray[np.int64]) -> NDArray[np.float64]:
-        """New ground-truth coverage voxels of each candidate in ``idx``."""
+        """New ground-truth coverage voxels of each candidate in ``idx``: the distinct voxels
+        of the samples :func:`visible_points` finds from it that hold no sensed point."""
         cand = _candidates(sensed, self.name)
-        gt_vox = np.floor(self.gt_points_m / self.voxel_m).astype(np.int64)
-        seen_vox = np.floor(sensed.points_m / self.voxel_m).astype(np.int64)
-        _, inv = np.unique(np.concatenate([gt_vox, seen_vox]), axis=0, return_inverse=True)
-        inv = inv.ravel()
-        covered = np.zeros(inv.max() + 1, dtype=bool)
-        covered[inv[len(gt_vox) :]] = True
-        gt_keys = inv[: len(gt_vox)]
+        assert self.gt_voxels is not None  # set in __post_init__
+        gt_keys, gt_index = self.gt_voxels
+        covered = np.zeros(len(gt_keys), dtype=bool)
+        if len(sensed.points_m):
+            sensed_keys = voxel_keys(sensed.points_m, self.voxel_m)
+            at = np.minimum(np.searchsorted(gt_keys, sensed_keys), len(gt_keys) - 1)
+            covered[at[gt_keys[at] == sensed_keys]] = True
         out = np.zeros(len(idx))
+        seen = np.zeros_like(covered)
         for n, i in enumerate(idx):
             vis = visible_points(
                 self.gt_points_m, cand.viewpoints[i].pose, self.rays, self.depth_range_m
             )
-            keys = np.unique(gt_keys[vis])
-            out[n] = np.count_nonzero(~covered[keys])
+            # the distinct voxels of the visible samples, marked rather than sorted
+            seen[:] = False
+            seen[gt_index[vis]] = True
+            out[n] = np.count_nonzero(seen & ~covered)
         return out
 
     def propose(self, sensed: SensedCloud, rng: np.random.Generator) -> StepProposal:

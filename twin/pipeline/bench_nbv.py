@@ -73,7 +73,8 @@ TIMING_COLUMNS = ("capture_s", "inference_s", "planning_s", "cell_wall_s", "cell
 """Columns that depend on the machine's speed (excluded from determinism checks).
 ``exec_time_s`` is on the sim clock and deterministic. ``cell_cpu_s`` is the CPU time of the
 cell's process (all its threads) [s]: on a shared machine a steadier measure of the work than
-the wall time."""
+the wall time. Both are 0 for a cell scored on another cell's run (its record's
+``derived_from``: :func:`run_cells`), whose own columns carry the time."""
 CHAMFER_SAMPLES = 20_000
 """Ground-truth samples used for the Chamfer distance (a seeded subset) [count]."""
 
@@ -255,6 +256,19 @@ def plant_setup(scenario: Any, cache: bool = True) -> PlantSetup:
 def run_cell(cell: Cell, cache: bool = True) -> dict[str, object]:
     """Run one cell; returns ``{"cell": ..., "status": "ok", "rows": [...]}``. ``cache``: take
     the scenario's set-up from this process's cache (:func:`plant_setup`)."""
+    return run_cells(cell, (), cache)[0]
+
+
+def run_cells(
+    cell: Cell, followers: Sequence[Cell] = (), cache: bool = True
+) -> list[dict[str, object]]:
+    """Run ``cell`` and return its record, then one record per cell of ``followers``: cells of
+    the same plant, seed, budget and fidelity whose strategy's steps are the first steps of
+    ``cell``'s (:func:`prefix_followers`), scored on the first views of this run instead of
+    being run again. A step proposes from what was sensed before it, with the budget left by
+    the steps before it, so a follower's own run makes the same views (a test compares the
+    two); its record says ``derived_from`` and its ``cell_wall_s`` / ``cell_cpu_s`` are 0 (it
+    cost nothing beyond the leader's run, whose record carries the time)."""
     import numpy as np
     from scipy.spatial import cKDTree
 
@@ -290,39 +304,80 @@ def run_cell(cell: Cell, cache: bool = True) -> dict[str, object]:
     finally:
         backend.close()
     gt_tree, gt_5mm, gt_2mm = setup.gt_tree, setup.gt_5mm, setup.gt_2mm
-    fusions = running_fusions(result.captures, cfg.fusion_voxel_m, cfg, clouds)
     nan = float("nan")
+    scores: list[dict[str, object]] = []
+    for fused in running_fusions(result.captures, cfg.fusion_voxel_m, cfg, clouds):
+        pts = fused.points_m
+        seen = ms_seen_mask(fused.attribute("ms_seen")) if len(fused) else np.zeros(0, bool)
+        d_fwd = cKDTree(pts).query(gt_tree.data)[0].mean() if len(pts) else float("nan")
+        d_bwd = gt_tree.query(pts)[0].mean() if len(pts) else float("nan")
+        scores.append(
+            {
+                "coverage_rgb": _coverage(pts, gt_5mm, cfg.coverage_voxel_m),
+                "coverage_rgbms": _coverage(pts[seen], gt_5mm, cfg.coverage_voxel_m)
+                if fidelity.multispectral
+                else nan,
+                "coverage_rgb_2mm": _coverage(pts, gt_2mm, 0.002),
+                "coverage_rgbms_2mm": _coverage(pts[seen], gt_2mm, 0.002)
+                if fidelity.multispectral
+                else nan,
+                "chamfer_m": float(0.5 * (d_fwd + d_bwd)),
+            }
+        )
+    reports = list(result.steps.values())
+    rows_of = {cell: cell_rows(cell, result, reports, scores)}
+    for other in followers:
+        names = [s.name for s in _strategy(other, cfg, gt_base).steps]
+        if [r.step for r in reports[: len(names)]] != names[: len(reports)]:
+            raise RuntimeError(f"{other.strategy}'s steps are not the first of {cell.strategy}'s")
+        rows_of[other] = cell_rows(other, result, reports[: len(names)], scores)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+    records: list[dict[str, object]] = []
+    for c, rows in rows_of.items():
+        own = c == cell
+        for row in rows:
+            row["cell_wall_s"] = wall if own else 0.0
+            row["cell_cpu_s"] = cpu if own else 0.0
+        record: dict[str, object] = {"cell": asdict(c), "status": "ok", "rows": rows}
+        if not own:
+            record["derived_from"] = cell.strategy
+        records.append(record)
+    return records
+
+
+def cell_rows(
+    cell: Cell, result: Any, reports: Sequence[Any], scores: Sequence[Mapping[str, object]]
+) -> list[dict[str, object]]:
+    """The table rows of ``cell`` from an acquisition ``result`` whose step reports
+    ``reports`` (in order, a prefix of the run's) are the cell's: one row per view of the
+    starting view and those steps, with ``scores`` (per capture: coverage, Chamfer) and the
+    cumulative path, times and unreachable/failed counts (the last row also counts the steps
+    that added no view)."""
     legs = list(result.start.tour.legs) if result.start.tour else []
     per_view_step = ["start"] * len(legs)
-    reports = list(result.steps.values())
     for r in reports:
         if r.tour:
             legs += r.tour.legs
             per_view_step += [r.step] * len(r.tour.legs)
+    by_step = {r.step: r for r in reports}
     step_views = {r.step: max(len(r.tour.legs), 1) if r.tour else 1 for r in reports}
     rows: list[dict[str, object]] = []
     path = exec_t = capture = infer = plan = 0.0
     unreachable = failed = 0
     counted: set[str] = set()
-    for k, cap in enumerate(result.captures):
-        leg = legs[k]
+    for k, leg in enumerate(legs):
         step = per_view_step[k]
         path += leg.joint_path_rad
         exec_t += leg.execution_time_s
         plan += leg.planning_time_s
-        r = result.steps.get(step, result.start)
+        r = by_step.get(step, result.start)
         if step not in counted:
             counted.add(step)
             unreachable += len(r.unreachable)
             failed += len(r.tour.skipped) if r.tour else 0
             plan += r.ordering_s
         infer += r.inference_s / step_views.get(step, 1) if step != "start" else 0.0
-        fused = next(fusions)
-        pts = fused.points_m
-        seen = ms_seen_mask(fused.attribute("ms_seen")) if len(fused) else np.zeros(0, bool)
-        d_fwd = cKDTree(pts).query(gt_tree.data)[0].mean() if len(pts) else float("nan")
-        d_bwd = gt_tree.query(pts)[0].mean() if len(pts) else float("nan")
-        capture += cap.time_s
+        capture += result.captures[k].time_s
         rows.append(
             {
                 "strategy": cell.strategy,
@@ -333,15 +388,7 @@ def run_cell(cell: Cell, cache: bool = True) -> dict[str, object]:
                 "reference": cell.strategy == ORACLE,
                 "fidelity": cell.fidelity,
                 "budget": cell.budget,
-                "coverage_rgb": _coverage(pts, gt_5mm, cfg.coverage_voxel_m),
-                "coverage_rgbms": _coverage(pts[seen], gt_5mm, cfg.coverage_voxel_m)
-                if fidelity.multispectral
-                else nan,
-                "coverage_rgb_2mm": _coverage(pts, gt_2mm, 0.002),
-                "coverage_rgbms_2mm": _coverage(pts[seen], gt_2mm, 0.002)
-                if fidelity.multispectral
-                else nan,
-                "chamfer_m": float(0.5 * (d_fwd + d_bwd)),
+                **scores[k],
                 "joint_path_rad": float(path),
                 "exec_time_s": float(exec_t),
                 "capture_s": float(capture),
@@ -356,11 +403,7 @@ def run_cell(cell: Cell, cache: bool = True) -> dict[str, object]:
     if rows and late:
         rows[-1]["n_unreachable"] = unreachable + sum(len(r.unreachable) for r in late)
         rows[-1]["n_failed"] = failed + sum(len(r.tour.skipped) for r in late if r.tour)
-    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
-    for row in rows:
-        row["cell_wall_s"] = wall
-        row["cell_cpu_s"] = cpu
-    return {"cell": asdict(cell), "status": "ok", "rows": rows}
+    return rows
 
 
 def failed_record(cell: Cell, exc: BaseException) -> dict[str, object]:
@@ -375,15 +418,54 @@ def failed_record(cell: Cell, exc: BaseException) -> dict[str, object]:
     }
 
 
+@dataclass(frozen=True)
+class CellRun:
+    """One acquisition of a sweep: ``cell``, and the ``followers`` scored on its first views
+    (:func:`run_cells`)."""
+
+    cell: Cell
+    followers: tuple[Cell, ...] = ()
+
+
+def plan_runs(cells: Sequence[Cell]) -> list[CellRun]:
+    """The acquisitions that make ``cells``: a cell whose seed pipeline is the start of
+    another's in ``cells`` (same plant, seed, budget and fidelity;
+    :func:`twin.strategies_bench.prefix_leader`) is scored on that one's run, every other
+    cell runs on its own; in the order of ``cells``' leaders."""
+    from twin.strategies_bench import prefix_leader
+
+    def scenario(c: Cell) -> tuple[str, int, int, str]:
+        return (c.plant, c.seed, c.budget, c.fidelity)
+
+    present: dict[tuple[str, int, int, str], set[str]] = {}
+    for c in cells:
+        present.setdefault(scenario(c), set()).add(c.strategy)
+    followers: dict[Cell, list[Cell]] = {}
+    leaders: list[Cell] = []
+    for c in cells:
+        leader = prefix_leader(c.strategy, present[scenario(c)])
+        if leader is None:
+            leaders.append(c)
+        else:
+            followers.setdefault(replace(c, strategy=leader), []).append(c)
+    return [CellRun(c, tuple(followers.get(c, ()))) for c in leaders]
+
+
 def _safe_run(cell: Cell) -> dict[str, object]:
     """:func:`run_cell`, with a failure returned as a record (the sweep goes on)."""
+    return _safe_runs(CellRun(cell))[0]
+
+
+def _safe_runs(run: CellRun) -> list[dict[str, object]]:
+    """:func:`run_cells` of ``run``; a failure is returned as the leader's failed record
+    alone (its followers then run on their own: :func:`sweep`)."""
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
     try:
-        return run_cell(cell)
+        return run_cells(run.cell, run.followers)
     except Exception as exc:  # recorded per cell, by design
-        return failed_record(cell, exc)
+        return [failed_record(run.cell, exc)]
 
 
 def cell_path(out: Path, cell: Cell) -> Path:
@@ -423,7 +505,9 @@ def sweep(
     """Run every cell not finished under ``out`` on ``executor`` (default: ``workers`` local
     processes, or this process for 1; :mod:`twin.pipeline.bench_nbv_executors`), write each
     as it finishes (a cell that raised, or whose worker died, as a failed record); returns
-    every cell's record, finished before or now."""
+    every cell's record, finished before or now. Cells of a seed pipeline that another cell's
+    pipeline begins with are scored on that run (:func:`plan_runs`); where that run fails,
+    they run on their own."""
     from tqdm import tqdm
 
     from twin.pipeline.bench_nbv_executors import make_executor
@@ -432,6 +516,7 @@ def sweep(
     todo = [c for c in cells if not cell_path(out, c).exists()]
     # handed out grouped by scenario, so that a worker's consecutive cells share a set-up
     todo.sort(key=lambda c: (c.plant, c.seed, c.fidelity))
+    runs = plan_runs(todo)
     bar = tqdm(
         total=len(cells),
         initial=len(cells) - len(todo),
@@ -441,10 +526,20 @@ def sweep(
         file=sys.stderr,
     )
     try:
-        for cell, result in ex.run(_safe_run, todo):
-            record = failed_record(cell, result) if isinstance(result, BaseException) else result
-            _write_cell(out, record)
-            bar.update(1)
+        while runs:
+            orphans: list[CellRun] = []
+            for run, result in ex.run(_safe_runs, runs):
+                records = (
+                    [failed_record(run.cell, result)]
+                    if isinstance(result, BaseException)
+                    else result
+                )
+                for record in records:
+                    _write_cell(out, record)
+                    bar.update(1)
+                # followers of a failed leader: each on its own, after this pass
+                orphans += [CellRun(f) for f in run.followers if not cell_path(out, f).exists()]
+            runs = orphans
     finally:
         bar.close()
     return [json.loads(cell_path(out, c).read_text()) for c in cells]
@@ -452,7 +547,7 @@ def sweep(
 
 def cells_cpu_s(records: Sequence[dict[str, Any]]) -> float:
     """The CPU time of the finished cells' processes, summed [s] (``cell_cpu_s``; 0 for a
-    cell recorded before that column existed)."""
+    cell recorded before that column existed and for one scored on another's run)."""
     total = 0.0
     for r in records:
         rows = r.get("rows") or []

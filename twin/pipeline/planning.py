@@ -84,28 +84,22 @@ class PlanningWorld:
         return not self.occupancy.any_collision(centres, radii)
 
     def states_valid(self, qs: NDArray) -> bool:
-        """:meth:`is_valid` of every configuration of ``qs`` (S, 6) [rad], the occupancy part
-        batched: the self/static collision and the arm's spheres configuration by
-        configuration as :meth:`is_valid` computes them (stopping at the first collision),
-        then one occupancy test of all the spheres (each sphere's answer does not depend on
-        the others), so the answer is ``all(is_valid(q) for q in qs)`` bit for bit (a test).
-        What the planner's straight-motion checks ask
-        (:class:`~algorithms.motion.JointSpacePlanner`'s ``states_valid``)."""
+        """:meth:`is_valid` of every configuration of ``qs`` (S, 6) [rad], batched: the
+        self/static collision configuration by configuration (stopping at the first
+        collision) and the arm's spheres posed in one batch
+        (:meth:`~twin.robot.collision.CollisionQuery.sweep_spheres`), then one occupancy test
+        of all the spheres (each sphere's answer does not depend on the others), so the answer
+        is ``all(is_valid(q) for q in qs)`` bit for bit (a test). What the planner's
+        straight-motion checks ask (:class:`~algorithms.motion.JointSpacePlanner`'s
+        ``states_valid``)."""
         qs = np.asarray(qs, dtype=np.float64).reshape(-1, 6)
         self.checks += qs.shape[0]
-        occupied = self.occupancy is not None and self.occupancy.n_occupied > 0
-        centres, radii = [], []
-        for q in qs:
-            if self.collision.in_collision(q, include_plant=False):
-                return False
-            if occupied:
-                c, r = self.collision.arm_spheres(q, self.sphere_spacing_m)
-                centres.append(c)
-                radii.append(r)
-        if not occupied or self.occupancy is None:
-            return True
-        hit = self.occupancy.spheres_in_collision(np.concatenate(centres), np.concatenate(radii))
-        return not bool(hit.any())
+        if self.occupancy is None or self.occupancy.n_occupied == 0:
+            return not any(self.collision.in_collision(q, include_plant=False) for q in qs)
+        first, centres, radii = self.collision.sweep_spheres(qs, self.sphere_spacing_m)
+        if first >= 0:
+            return False
+        return not bool(self.occupancy.spheres_in_collision(centres, radii).any())
 
 
 @dataclass(frozen=True)
