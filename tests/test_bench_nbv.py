@@ -64,9 +64,13 @@ def test_coverage_never_decreases_and_the_rows_are_complete(uninterrupted: list[
     df = tidy_table(uninterrupted)
     assert sorted(df["seed"].unique()) == [0, 1]
     for _, run in df.groupby("seed"):
-        c = run.sort_values("view")["coverage_rgb"].to_numpy()
+        run = run.sort_values("view")
+        c = run["coverage_rgb"].to_numpy()
         assert len(c) == 2 and np.all(np.diff(c) >= 0) and c[0] > 0.2
-        assert run["coverage_rgbms"].isna().all()  # the sweep fidelity captures no MS
+        for seen, least in (("coverage_seen_rgb", 0.2), ("coverage_seen_rgb_2mm", 0.05)):
+            assert np.all(np.diff(run[seen]) >= 0) and run[seen].iloc[0] > least  # views saw
+        for ms in ("coverage_rgbms", "coverage_seen_rgbms", "coverage_seen_rgbms_2mm"):
+            assert run[ms].isna().all()  # the sweep fidelity captures no MS
         assert np.all(np.diff(run["joint_path_rad"]) >= 0)
     assert df["collisions"].max() == 0
 
@@ -82,6 +86,8 @@ def test_coverage_does_not_fall_over_six_views_where_the_outlier_filter_cut_stem
     c = np.array([r["coverage_rgb"] for r in rec["rows"]])
     assert len(c) == 7 and c[-1] > c[0]
     assert np.all(np.diff(c) >= 0), np.diff(c)
+    seen = np.array([r["coverage_seen_rgb"] for r in rec["rows"]])
+    assert np.all(np.diff(seen) >= 0) and np.all(np.diff(seen) > 0)  # every view saw more
 
 
 def test_a_failed_cell_is_recorded_and_the_sweep_goes_on(tmp_path: Path) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from algorithms.metrics.coverage import coverage, per_label_coverage
+from algorithms.metrics.coverage import CumulativeCoverage, coverage, per_label_coverage
 
 
 def leaf(n: int, seed: int, x0: float = 0.0) -> np.ndarray:
@@ -69,6 +69,23 @@ def test_coverage_matches_brute_force_sets(voxel: float) -> None:
     assert res.coverage == pytest.approx(brute_force_coverage(fused, gt, voxel), abs=0)
     # a coarser grid makes a sparse scan look more complete
     assert coverage(fused, gt, voxel_m=0.005).coverage > coverage(fused, gt, voxel_m=0.002).coverage
+
+
+@pytest.mark.parametrize("voxel", [0.005, 0.002])
+def test_cumulative_coverage_is_the_coverage_of_the_union_so_far(voxel: float) -> None:
+    gt = leaf(8000, 5)
+    views = [leaf(300, 10 + i) for i in range(5)] + [np.zeros((0, 3)), leaf(200, 20, x0=0.3)]
+    running = CumulativeCoverage(gt, voxel)
+    assert running.coverage == 0.0
+    got = [running.add(v) for v in views]
+    for n in range(1, len(views) + 1):
+        union = np.concatenate(views[:n])
+        assert got[n - 1] == brute_force_coverage(union, gt, voxel)
+        assert got[n - 1] == coverage(union, gt, voxel_m=voxel).coverage
+    assert np.all(np.diff(got) >= 0) and got[-1] > got[0]
+    assert got[-2] == got[-1]  # the far sheet off the leaf adds nothing
+    with pytest.raises(ValueError, match="empty"):
+        CumulativeCoverage(np.zeros((0, 3)), voxel)
 
 
 def test_common_origin_and_tolerance() -> None:

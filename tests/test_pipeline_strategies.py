@@ -56,6 +56,28 @@ def test_the_builtins_are_the_seed_steps_in_order() -> None:
     assert available_strategies()[:3] == BUILTIN_STRATEGIES
 
 
+def test_the_registry_lists_the_same_names_whichever_module_is_imported_first() -> None:
+    """The registry and the modules that register into it import one another; the order of
+    the names (which error messages list) must not depend on which of them comes first."""
+    import subprocess
+
+    def names_after_importing(first: str) -> list[str]:
+        code = (
+            f"import {first}; from twin.strategies import available_strategies; "
+            "print(','.join(available_strategies()))"
+        )
+        run = subprocess.run(
+            [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
+        )
+        return run.stdout.strip().split(",")
+
+    names = names_after_importing("twin.strategies")
+    assert names[:4] == ["fvp", "vvp", "avp", "seed_fvp"]
+    assert names.index("scvp") < names.index("ppo_policy")
+    for first in ("twin.strategies_bench", "twin.envs.policy_strategy"):
+        assert names_after_importing(first) == names, first
+
+
 def test_the_scenario_accepts_exactly_the_registered_names() -> None:
     class Nothing:
         name = "nothing"

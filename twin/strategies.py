@@ -117,8 +117,6 @@ def make_strategies(names: Sequence[str], cfg: AcquisitionConfig) -> list[ViewSt
 
 
 # The benchmark's strategies (issue 14) register themselves here, so every name is known
-# wherever the registry is (the list is written once, in twin.strategies_bench).
+# wherever the registry is (the list is written once, in twin.strategies_bench), and at its
+# end the trained view policy (issue 15, ppo_policy): the same order whichever is imported first.
 import twin.strategies_bench  # noqa: E402,F401
-
-# The trained view policy (issue 15) registers itself too: ppo_policy.
-from twin.envs import policy_strategy as _ppo_policy  # noqa: E402,F401

@@ -170,3 +170,8 @@ def _by_name(factory: BenchFactory) -> Callable[[AcquisitionConfig], ViewStrateg
 
 for _name, _factory in BENCH_STRATEGIES.items():
     register(_name, _by_name(_factory), replace=True)
+
+# The trained view policy (issue 15) registers itself after the benchmark's strategies, here
+# rather than in twin.strategies, so that the order does not depend on which module is
+# imported first.
+from twin.envs import policy_strategy as _ppo_policy  # noqa: E402,F401

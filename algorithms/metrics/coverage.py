@@ -50,6 +50,7 @@ from algorithms.fusion.voxel import (
 
 __all__ = [
     "CoverageResult",
+    "CumulativeCoverage",
     "LabelCoverage",
     "coverage",
     "coverage_of_keys",
@@ -204,6 +205,43 @@ def coverage_of_keys(
         voxel_m=v,
         tolerance_voxels=r,
     )
+
+
+class CumulativeCoverage:
+    """Eq. (5) coverage (tolerance 0, no filter) of the union of clouds added one at a time,
+    without keeping them: the ground truth's occupied voxels are marked as each cloud is
+    added, so after clouds c₁ … cₙ :attr:`coverage` equals :func:`coverage` of their
+    concatenation against ``gt_points_m`` exactly (a test), and it never decreases.
+
+    The NBV literature's *observed* surface coverage when the clouds are the views' points:
+    what the views have seen, before fusion and the cloud filters decide what is delivered.
+    ``gt_points_m`` (M, 3) and every cloud [m] in one frame; ``voxel_m`` [m], ``origin_m``
+    [m] as in :func:`coverage`."""
+
+    def __init__(
+        self, gt_points_m: ArrayLike, voxel_m: float, origin_m: ArrayLike = (0.0, 0.0, 0.0)
+    ) -> None:
+        self._voxel_m = positive(voxel_m, "voxel_m")
+        self._origin = origin_m
+        self._gt_keys = occupied_keys(as_points(gt_points_m, "gt_points_m"), voxel_m, origin_m)
+        if len(self._gt_keys) == 0:
+            raise ValueError("gt_points_m is empty; coverage needs a non-empty ground truth")
+        self._covered = np.zeros(len(self._gt_keys), dtype=bool)
+
+    def add(self, points_m: ArrayLike) -> float:
+        """Mark the ground-truth voxels that the (N, 3) ``points_m`` [m] occupy; returns
+        :attr:`coverage`."""
+        p = as_points(points_m, "points_m")
+        if len(p):
+            keys = occupied_keys(p, self._voxel_m, self._origin)
+            at = np.minimum(np.searchsorted(self._gt_keys, keys), len(self._gt_keys) - 1)
+            self._covered[at[self._gt_keys[at] == keys]] = True
+        return self.coverage
+
+    @property
+    def coverage(self) -> float:
+        """Covered ground-truth voxels / ground-truth voxels, of everything added so far."""
+        return float(np.count_nonzero(self._covered)) / len(self._gt_keys)
 
 
 def per_label_coverage(

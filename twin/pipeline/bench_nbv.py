@@ -6,12 +6,14 @@ then one strategy of :mod:`twin.strategies` cut at ``budget`` views) on the spec
 against the plant's ground truth (sim only) the way ``twin acquire`` scores the deliverable:
 the voxel fusion of the captures (:func:`~twin.pipeline.acquire_job.fuse_captures`), coverage
 eq. (5) on the base-frame grid at the scenario's voxel (5 mm) and at 2 mm, RGB and RGB+MS.
-One row per view (view 0 is the starting view): coverage, Chamfer distance of the fused cloud
-to the ground-truth samples, cumulative eq. (1) joint path of the executed legs, execution time
-on the sim clock, compute time split into inference (the steps' ``propose``, including the
-candidate views' IK the first time a step needs them) and planning (ordering and path
-planning), and the unreachable and failed (path-planning) views so far (the last row also
-counts those of steps that added no view).
+One row per view (view 0 is the starting view): coverage, the observed coverage
+(``coverage_seen_*``: of the union of the views' own plant points so far, before fusion and the
+cloud filters; never decreasing, :class:`~algorithms.metrics.coverage.CumulativeCoverage`),
+Chamfer distance of the fused cloud to the ground-truth samples, cumulative eq. (1) joint
+path of the executed legs, execution time on the sim clock, compute time split into
+inference (the steps' ``propose``, including the candidate views' IK the first time a step
+needs them) and planning (ordering and path planning), and the unreachable and failed
+(path-planning) views so far (the last row also counts those of steps that added no view).
 
 Cells run on an executor (:mod:`twin.pipeline.bench_nbv_executors`): ``local`` (``workers``
 spawned processes; this process for one) or ``ray`` (a Ray cluster, ``--ray-address``); each
@@ -272,8 +274,9 @@ def run_cells(
     import numpy as np
     from scipy.spatial import cKDTree
 
+    from algorithms.metrics.coverage import CumulativeCoverage
     from twin.pipeline.acquire import Acquisition
-    from twin.pipeline.acquire_job import _coverage, ms_seen_mask
+    from twin.pipeline.acquire_job import COVERAGE_GRID_ORIGIN_M, _coverage, ms_seen_mask
     from twin.sim.backend import SimBackend
 
     t0, cpu0 = time.perf_counter(), time.process_time()
@@ -306,7 +309,18 @@ def run_cells(
     gt_tree, gt_5mm, gt_2mm = setup.gt_tree, setup.gt_5mm, setup.gt_2mm
     nan = float("nan")
     scores: list[dict[str, object]] = []
-    for fused in running_fusions(result.captures, cfg.fusion_voxel_m, cfg, clouds):
+
+    def views_seen() -> list[Any]:  # what the views saw, at the coverage voxel and at 2 mm
+        return [
+            CumulativeCoverage(gt_5mm, cfg.coverage_voxel_m, COVERAGE_GRID_ORIGIN_M),
+            CumulativeCoverage(gt_2mm, 0.002, COVERAGE_GRID_ORIGIN_M),
+        ]
+
+    seen_rgb, seen_rgbms = views_seen(), views_seen()
+    fusions = running_fusions(result.captures, cfg.fusion_voxel_m, cfg, clouds)
+    for cap, fused in zip(result.captures, fusions, strict=True):
+        observed = [c.add(cap.plant_points) for c in seen_rgb]
+        observed_ms = [c.add(cap.plant_points[cap.ms_seen]) for c in seen_rgbms]
         pts = fused.points_m
         seen = ms_seen_mask(fused.attribute("ms_seen")) if len(fused) else np.zeros(0, bool)
         d_fwd = cKDTree(pts).query(gt_tree.data)[0].mean() if len(pts) else float("nan")
@@ -322,6 +336,10 @@ def run_cells(
                 if fidelity.multispectral
                 else nan,
                 "chamfer_m": float(0.5 * (d_fwd + d_bwd)),
+                "coverage_seen_rgb": observed[0],
+                "coverage_seen_rgbms": observed_ms[0] if fidelity.multispectral else nan,
+                "coverage_seen_rgb_2mm": observed[1],
+                "coverage_seen_rgbms_2mm": observed_ms[1] if fidelity.multispectral else nan,
             }
         )
     reports = list(result.steps.values())
