@@ -21,9 +21,12 @@ def _run(
     coverage: list[float],
     path: list[float],
     rgbms: list[float] | None = None,
+    seen: list[float] | None = None,
 ) -> pd.DataFrame:
+    extra = {} if seen is None else {"coverage_seen_rgb": seen}
     return pd.DataFrame(
         {
+            **extra,
             "strategy": strategy,
             "plant": "tomato",
             "seed": seed,
@@ -91,6 +94,29 @@ def test_the_rgbms_auc_where_the_runs_captured_ms() -> None:
     assert s.loc["ring", "final_coverage_rgbms"] == pytest.approx(0.45)
     md = markdown(s.reset_index())
     assert "AUC RGB+MS" in md and f"| {(seed0 + seed1) / 2:.3f} ± " in md
+
+
+def test_the_final_observed_coverage_where_the_table_has_it() -> None:
+    """The observed coverage of the last view (held to the budget where a run stopped early)
+    gets its own column, in the Markdown too; a table without it has neither."""
+    df = pd.concat(
+        [
+            _run("ring", 0, [0.3, 0.6, 0.8, 0.7], [0, 1, 2, 3], seen=[0.3, 0.7, 0.85, 0.9]),
+            _run("ring", 1, [0.3, 0.5], [0, 1], seen=[0.35, 0.6]),
+        ]
+    )
+    s = summarise(df).set_index("strategy")
+    assert s.loc["ring", "final_coverage_seen"] == pytest.approx((0.9 + 0.6) / 2)
+    assert s.loc["ring", "final_coverage"] == pytest.approx((0.7 + 0.5) / 2)
+    md = markdown(s.reset_index())
+    assert "final observed" in md and "| ring | " in md
+    header = next(line for line in md.splitlines() if line.startswith("| strategy"))
+    row = next(line for line in md.splitlines() if line.startswith("| ring |"))
+    assert header.count("|") == row.count("|")
+    assert row.split(" | ")[3].startswith(f"{(0.9 + 0.6) / 2:.3f}")
+    plain = summarise(_run("ring", 0, [0.3, 0.6], [0, 1]))
+    assert math.isnan(plain["final_coverage_seen"].iloc[0])
+    assert "final observed" not in markdown(plain)
 
 
 def test_an_unknown_strategy_lists_the_registered_ones() -> None:

@@ -6,7 +6,10 @@ Per strategy × plant, over the seeds (mean ± the 95 % confidence half-width of
 - ``auc``: the area under the coverage-vs-views curve (RGB, 5 mm) over views 0 … budget,
   divided by the budget, so 1 is full coverage from the first view (a run that stopped
   early, when no reachable view was left, keeps its last coverage to the budget);
-- ``final_coverage``: coverage after the last view;
+- ``final_coverage``: coverage after the last view; ``final_coverage_seen``: the observed
+  coverage after it (``coverage_seen_rgb``: of all the views' own points, before fusion and
+  the cloud filters; what the delivered cloud falls short of it is what they removed or
+  moved);
 - ``views_to_90`` / ``views_to_95``: the first view index at which coverage reaches 0.90 /
   0.95 (blank, and counted in ``reached_90``, where a seed never does);
 - ``path_per_coverage_point``: the eq. (1) joint path of the whole run [rad] per coverage
@@ -84,6 +87,7 @@ SUMMARY_COLUMNS = (
     "path_per_coverage_point",
     "auc_rgbms",
     "final_coverage_rgbms",
+    "final_coverage_seen",
 )
 """The per-seed quantities of :func:`summarise`, each with its ``_ci95`` column."""
 
@@ -102,6 +106,8 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
             gained = 100 * (c[-1] - c[0])
             has_ms = "coverage_rgbms" in run and bool(np.isfinite(run["coverage_rgbms"]).all())
             ms = curve(run, budget, "coverage_rgbms") if has_ms else None
+            has_seen = "coverage_seen_rgb" in run
+            seen = curve(run, budget, "coverage_seen_rgb")[-1] if has_seen else math.nan
             per_seed.append(
                 (
                     auc(c),
@@ -111,6 +117,7 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
                     path / gained if gained > 0 else math.nan,
                     auc(ms) if ms is not None else math.nan,
                     ms[-1] if ms is not None else math.nan,
+                    seen,
                 )
             )
         a = np.array(per_seed)
@@ -146,6 +153,15 @@ def markdown(summary: pd.DataFrame) -> str:
         "",
     ]
     ms = "auc_rgbms" in summary and bool(np.isfinite(summary["auc_rgbms"]).any())
+    seen = "final_coverage_seen" in summary and bool(
+        np.isfinite(summary["final_coverage_seen"]).any()
+    )
+    if seen:
+        lines += [
+            "Observed: the coverage of all the views' own points, before fusion and the cloud "
+            "filters (never decreasing).",
+            "",
+        ]
     if ms:
         lines += [
             "RGB+MS: the coverage of the points the MS camera also saw (the 3DMPC's).",
@@ -155,18 +171,24 @@ def markdown(summary: pd.DataFrame) -> str:
         lines += [
             f"## {plant}",
             "",
-            "| strategy | AUC | final coverage | views to 90 % | views to 95 % | "
-            "path per coverage point [rad/pp] | "
+            "| strategy | AUC | final coverage | "
+            + ("final observed | " if seen else "")
+            + "views to 90 % | views to 95 % | path per coverage point [rad/pp] | "
             + ("AUC RGB+MS | final coverage RGB+MS | " if ms else "")
             + "seeds |",
-            "| --- | --- | --- | --- | --- | --- | " + ("--- | --- | " if ms else "") + "--- |",
+            "| --- | --- | --- | "
+            + ("--- | " if seen else "")
+            + "--- | --- | --- | "
+            + ("--- | --- | " if ms else "")
+            + "--- |",
         ]
         for _, r in g.sort_values("auc", ascending=False).iterrows():
             name = f"{r.strategy} (upper reference)" if r.reference else r.strategy
             lines.append(
                 f"| {name} | {_fmt(r.auc, r.auc_ci95)} | "
                 f"{_fmt(r.final_coverage, r.final_coverage_ci95)} | "
-                f"{_fmt(r.views_to_90, r.views_to_90_ci95, 1)} ({r.reached_90}/{r.seeds}) | "
+                + (f"{_fmt(r.final_coverage_seen, r.final_coverage_seen_ci95)} | " if seen else "")
+                + f"{_fmt(r.views_to_90, r.views_to_90_ci95, 1)} ({r.reached_90}/{r.seeds}) | "
                 f"{_fmt(r.views_to_95, r.views_to_95_ci95, 1)} ({r.reached_95}/{r.seeds}) | "
                 f"{_fmt(r.path_per_coverage_point, r.path_per_coverage_point_ci95, 2)} | "
                 + (
