@@ -5,6 +5,7 @@ changes the key, and an interrupted or failed build never looks finished."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -188,6 +189,33 @@ def test_pool_workers_die_with_their_parent(tmp_path) -> None:
     finally:
         if parent.poll() is None:
             parent.kill()
+
+
+def _thread_caps() -> tuple[list[str | None], int]:
+    """In a worker: the thread variables and the most threads numpy's BLAS would use."""
+    import numpy as np  # noqa: F401  (its BLAS loaded)
+    from threadpoolctl import threadpool_info
+
+    from twin.process_pool import THREAD_VARIABLES
+
+    blas = [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+    return [os.environ.get(v) for v in THREAD_VARIABLES], max(blas)
+
+
+def test_a_pool_can_cap_its_workers_threads(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``threads_per_worker=1``: the workers' OpenMP/BLAS variables say 1 and numpy's BLAS,
+    loaded already, runs one thread; without it the workers keep the libraries' defaults."""
+    from twin.process_pool import THREAD_VARIABLES, spawn_pool
+
+    for name in THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    with spawn_pool(1, threads_per_worker=1) as pool:
+        assert pool.submit(_thread_caps).result(timeout=120) == (["1", "1", "1"], 1)
+    with spawn_pool(1) as pool:
+        variables, _ = pool.submit(_thread_caps).result(timeout=120)
+    assert variables == [None, None, None]
+    with pytest.raises(ValueError, match="threads_per_worker"):
+        spawn_pool(1, threads_per_worker=0)
 
 
 def _sleep_and_report(path: str) -> None:

@@ -24,8 +24,27 @@ __all__ = ["spawn_pool"]
 _PR_SET_PDEATHSIG = 1
 
 
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+"""The environment variables that size the OpenMP and BLAS thread pools of the libraries
+loaded after they are set (open3d's OpenMP, numba's, numpy's OpenBLAS)."""
+
+
+def _start_worker(parent_pid: int, threads: int | None) -> None:
+    """Worker initializer: die with the parent (:func:`_die_with_parent`) and, given
+    ``threads``, cap the worker's OpenMP and BLAS pools at that many threads: in the
+    environment for the libraries loaded later and, through ``threadpoolctl``, in those the
+    worker's start-up already loaded."""
+    _die_with_parent(parent_pid)
+    if threads is not None:
+        for name in THREAD_VARIABLES:
+            os.environ[name] = str(threads)
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(limits=threads)
+
+
 def _die_with_parent(parent_pid: int) -> None:
-    """Worker initializer: SIGTERM to this process when its parent exits (Linux)."""
+    """SIGTERM to this process when its parent exits (Linux)."""
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(None, use_errno=True)
@@ -36,13 +55,20 @@ def _die_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
-def spawn_pool(workers: int) -> ProcessPoolExecutor:
-    """A pool of ``workers`` ≥ 1 spawned processes that die with this one."""
+def spawn_pool(workers: int, threads_per_worker: int | None = None) -> ProcessPoolExecutor:
+    """A pool of ``workers`` ≥ 1 spawned processes that die with this one.
+
+    ``threads_per_worker``: cap each worker's OpenMP and BLAS thread pools (None: the
+    libraries' defaults, one thread per core each). Workers that already fill the cores
+    should run one thread each: their pools' threads otherwise spin-wait beside the other
+    workers (``twin bench nbv``'s cells: 16 % less CPU with one thread, ``BENCHMARKS.md``)."""
     if workers < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
+    if threads_per_worker is not None and threads_per_worker < 1:
+        raise ValueError(f"threads_per_worker must be at least 1, got {threads_per_worker}")
     return ProcessPoolExecutor(
         max_workers=workers,
         mp_context=multiprocessing.get_context("spawn"),
-        initializer=_die_with_parent,
-        initargs=(os.getpid(),),
+        initializer=_start_worker,
+        initargs=(os.getpid(), threads_per_worker),
     )

@@ -53,7 +53,8 @@ class InProcessExecutor:
 
 class LocalProcessExecutor:
     """A pool of ``workers`` processes (:func:`twin.process_pool.spawn_pool`: spawned, so no
-    state inherited from this one, and gone with this process)."""
+    state inherited from this one, and gone with this process), each with one OpenMP and one
+    BLAS thread: the workers are the parallelism (a Ray task gets one thread from Ray)."""
 
     def __init__(self, workers: int) -> None:
         if workers < 1:
@@ -67,7 +68,7 @@ class LocalProcessExecutor:
             return
         from twin.process_pool import spawn_pool
 
-        with spawn_pool(self.workers) as pool:
+        with spawn_pool(self.workers, threads_per_worker=1) as pool:
             futures = {pool.submit(fn, item): item for item in items}
             for f in as_completed(futures):
                 exc = f.exception()
