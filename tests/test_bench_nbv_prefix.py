@@ -45,7 +45,12 @@ def _rows(record: dict[str, Any]) -> pd.DataFrame:
     return pd.DataFrame(record["rows"]).drop(columns=list(TIMING_COLUMNS))
 
 
-def test_a_derived_cell_has_the_rows_of_its_own_run(tmp_path: Path) -> None:
+def test_a_derived_cell_has_the_rows_of_its_own_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the path shortcutting's 0.02 s wall-clock budget, raised to the planner's time limit so
+    # that it always finishes: the paths, and so the path columns, do not depend on the load
+    monkeypatch.setattr("twin.pipeline.planning.SIMPLIFY_TIME_S", 1e3)
     # budget 6: FVP's views, then VVP cut at the budget (AVP gets none)
     leader = Cell("seed_fvp_vvp_avp", "tomato", 0, 6)
     followers = [Cell("seed_fvp", "tomato", 0, 6), Cell("seed_fvp_vvp", "tomato", 0, 6)]
