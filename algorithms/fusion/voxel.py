@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from algorithms.fusion._arrays import FloatArray, as_points, positive
-from algorithms.keys import sorted_unique
+from algorithms.keys import find_keys, sorted_unique
 
 if TYPE_CHECKING:
     import open3d as o3d
@@ -369,12 +369,9 @@ class FusedCloud:
 
     def _kept(self, keys: IntArray, keep: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """For packed ``keys`` (any order), whether each is a voxel of this cloud that
-        ``keep`` (V,) marks: ``np.isin(keys, self._keys[keep])``, by binary search in the
-        sorted keys instead of a sort per call."""
-        if len(self._keys) == 0:
-            return np.zeros(len(keys), dtype=bool)
-        at = np.minimum(np.searchsorted(self._keys, keys), len(self._keys) - 1)
-        return (self._keys[at] == keys) & keep[at]
+        ``keep`` (V,) marks: ``np.isin(keys, self._keys[keep])`` by :func:`find_keys`."""
+        at, found = find_keys(self._keys, keys)
+        return found & keep[at] if len(self._keys) else found
 
     # ---------------------------------------------------------------- exports
     @property

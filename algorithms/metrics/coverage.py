@@ -47,6 +47,7 @@ from algorithms.fusion.voxel import (
     voxel_coords,
     voxel_downsample,
 )
+from algorithms.keys import find_keys
 
 __all__ = [
     "CoverageResult",
@@ -101,11 +102,7 @@ def _offsets(r: int) -> NDArray[np.int64]:
 
 
 def _contains(sorted_keys: NDArray[np.int64], queries: NDArray[np.int64]) -> NDArray[np.bool_]:
-    if sorted_keys.size == 0:
-        return np.zeros(queries.shape, dtype=bool)
-    i = np.searchsorted(sorted_keys, queries)
-    i = np.minimum(i, sorted_keys.size - 1)
-    return sorted_keys[i] == queries
+    return find_keys(sorted_keys, queries)[1]
 
 
 def _covered(
@@ -233,9 +230,8 @@ class CumulativeCoverage:
         :attr:`coverage`."""
         p = as_points(points_m, "points_m")
         if len(p):
-            keys = occupied_keys(p, self._voxel_m, self._origin)
-            at = np.minimum(np.searchsorted(self._gt_keys, keys), len(self._gt_keys) - 1)
-            self._covered[at[self._gt_keys[at] == keys]] = True
+            at, found = find_keys(self._gt_keys, occupied_keys(p, self._voxel_m, self._origin))
+            self._covered[at[found]] = True
         return self.coverage
 
     @property

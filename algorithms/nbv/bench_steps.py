@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from algorithms.fusion.voxel import voxel_keys
+from algorithms.keys import find_keys
 from algorithms.nbv.info_gain import RayGrid, view_gains
 from algorithms.nbv.strategy import CandidateViews, SensedCloud, StepProposal
 from algorithms.nbv.viewpoint import Viewpoint, viewpoint_on_hemisphere
@@ -386,9 +387,8 @@ class OracleStep:
         gt_keys, gt_index = self.gt_voxels
         covered = np.zeros(len(gt_keys), dtype=bool)
         if len(sensed.points_m):
-            sensed_keys = voxel_keys(sensed.points_m, self.voxel_m)
-            at = np.minimum(np.searchsorted(gt_keys, sensed_keys), len(gt_keys) - 1)
-            covered[at[gt_keys[at] == sensed_keys]] = True
+            at, found = find_keys(gt_keys, voxel_keys(sensed.points_m, self.voxel_m))
+            covered[at[found]] = True
         out = np.zeros(len(idx))
         seen = np.zeros_like(covered)
         for n, i in enumerate(idx):

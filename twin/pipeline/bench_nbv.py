@@ -266,11 +266,12 @@ def run_cells(
 ) -> list[dict[str, object]]:
     """Run ``cell`` and return its record, then one record per cell of ``followers``: cells of
     the same plant, seed, budget and fidelity whose strategy's steps are the first steps of
-    ``cell``'s (:func:`prefix_followers`), scored on the first views of this run instead of
-    being run again. A step proposes from what was sensed before it, with the budget left by
-    the steps before it, so a follower's own run makes the same views (a test compares the
-    two); its record says ``derived_from`` and its ``cell_wall_s`` / ``cell_cpu_s`` are 0 (it
-    cost nothing beyond the leader's run, whose record carries the time)."""
+    ``cell``'s (:func:`plan_runs`, :func:`twin.strategies_bench.prefix_leader`), scored on
+    the first views of this run instead of being run again. A step proposes from what was
+    sensed before it, with the budget left by the steps before it, so a follower's own run
+    makes the same views (a test compares the two); its record says ``derived_from`` and its
+    ``cell_wall_s`` / ``cell_cpu_s`` are 0 (it cost nothing beyond the leader's run, whose
+    record carries the time)."""
     import numpy as np
     from scipy.spatial import cKDTree
 
